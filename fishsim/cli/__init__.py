@@ -1,0 +1,60 @@
+"""The ``fishsim`` command line (Click).
+
+Every command has ``--help``. Bad flags and invalid inputs end with one line on stderr,
+``fishsim: error: ...``, and a non-zero exit (2 for usage errors, 1 for invalid values),
+never a traceback. JSON output is always SI.
+
+Commands live in one submodule per use and register themselves on :data:`app` when
+imported at the bottom of this file, so the CLI stays a thin layer over the library.
+"""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from fishsim import __version__
+from fishsim.raprpm import AngleRangeError, GeometryError
+
+# Errors the library raises for bad user input: shown as one line, exit status 1.
+USER_ERRORS: tuple[type[Exception], ...] = (GeometryError, AngleRangeError, ValueError)
+
+
+@click.group(
+    name="fishsim",
+    context_settings={"help_option_names": ["-h", "--help"], "max_content_width": 100},
+)
+@click.version_option(__version__, prog_name="fishsim")
+def app() -> None:
+    """Serial-chain robotic fish simulator with RAPRPM variable-stiffness modules."""
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console-script entry point: run the app and turn errors into one line on stderr."""
+    try:
+        result = app.main(args=argv, prog_name="fishsim", standalone_mode=False)
+    except click.exceptions.Exit as exc:
+        return exc.exit_code
+    except click.Abort:
+        print("fishsim: error: aborted", file=sys.stderr)
+        return 130
+    except click.UsageError as exc:
+        print(f"fishsim: error: {_one_line(exc.format_message())}", file=sys.stderr)
+        return 2
+    except click.ClickException as exc:
+        print(f"fishsim: error: {_one_line(exc.format_message())}", file=sys.stderr)
+        return exc.exit_code
+    except USER_ERRORS as exc:
+        print(f"fishsim: error: {_one_line(str(exc))}", file=sys.stderr)
+        return 1
+    # standalone_mode=False returns the exit code of --help/--version as an int
+    return result if isinstance(result, int) else 0
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
