@@ -1,0 +1,76 @@
+"""The small interface every hydrodynamic term implements, and the flow it reads.
+
+A term is built once from (FluidSpec, SegmentShape), precomputing its per-segment constants,
+and then evaluated each step on a :class:`RelativeFlow` (the kinematics relative to the
+current, computed once per step by :class:`fishsim.hydro.Hydrodynamics`). It returns local
+wrenches at the segment centres and/or a local force at the trailing edge; the aggregator maps
+them to generalised forces with the Jacobians (sum_j J_j^T w_j), so a term never sees nv.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from fishsim.hydro.spec import SegmentState
+
+__all__ = ["RelativeFlow", "TermOutput", "HydroTerm", "relative_flow"]
+
+
+class RelativeFlow(NamedTuple):
+    """Segment kinematics relative to the uniform steady current (local frames).
+
+    Attributes (shapes):
+        twist: (S, 3) relative twist nu_r = nu - (R^T c, 0) at each centre, m/s, m/s, rad/s.
+        current_local: (S, 2) the current c in each segment's frame, R^T c, m/s.
+        drift: (S, 3) Jdot v at each centre (body-frame components), as in SegmentState.
+        tail_twist: (3,) relative twist at the trailing edge in the tail frame.
+    """
+
+    twist: NDArray[np.float64]
+    current_local: NDArray[np.float64]
+    drift: NDArray[np.float64]
+    tail_twist: NDArray[np.float64]
+
+
+class TermOutput(NamedTuple):
+    """What one term contributes (None where it has no such part).
+
+    Attributes:
+        segment_wrench: (S, 3) local (F_x, F_y, M_z) on each segment about its centre, N, N m.
+        tail_force: (2,) local force at the trailing edge in the tail frame, N.
+    """
+
+    segment_wrench: NDArray[np.float64] | None
+    tail_force: NDArray[np.float64] | None
+
+
+@runtime_checkable
+class HydroTerm(Protocol):
+    """One switchable hydrodynamic term."""
+
+    name: str
+
+    def mass_diagonal(self) -> NDArray[np.float64] | None:
+        """(S, 3) diagonal of each segment's local added-mass matrix, or None (no added mass)."""
+        ...
+
+    def evaluate(self, flow: RelativeFlow) -> TermOutput:
+        """The term's wrenches for this flow state."""
+        ...
+
+
+def relative_flow(state: SegmentState, current: NDArray[np.float64] | None) -> RelativeFlow:
+    """Kinematics relative to a uniform current ``current`` ((2,) m/s world, None = still)."""
+    if current is None:
+        zeros = np.zeros((state.twist.shape[0], 2))
+        return RelativeFlow(state.twist, zeros, state.drift, state.tail_twist)
+    # R^T c for every segment: rotation columns are the local axes, so (R^T c)_i = R[:, :, i] . c
+    current_local = np.einsum("sji,j->si", state.rotation, current)
+    twist = state.twist.copy()
+    twist[:, :2] -= current_local
+    tail_twist = state.tail_twist.copy()
+    tail_twist[:2] -= state.tail_rotation.T @ current
+    return RelativeFlow(twist, current_local, state.drift, tail_twist)
