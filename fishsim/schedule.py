@@ -1,0 +1,761 @@
+"""Internal-force schedules and the linear drivers that realise them.
+
+Each RAPRPM module has two elastic legs (leg 1 = A1B1 with s_1 = -1, leg 2 = A2B2 with
+s_2 = +1, as in :mod:`fishsim.raprpm`). A linear driver per leg sets the leg's internal
+force (its compressive preload at q = 0, N). This module provides
+
+* **schedules**: what the controller *commands*, ``command(t, drive_frequency) -> (N, 2)``
+  in N (:class:`ConstantForce`, :class:`PiecewiseLinearForce` in time,
+  :class:`FrequencyForce` tabulated over the drive frequency, :class:`FrequencyFunctionForce`
+  for any callable of the drive frequency);
+* **actuators**: what the drivers actually *deliver* (:class:`LinearDriverSpec`,
+  :class:`ActuatorBank`): a first-order lag with a rate limit inside a force range, so the
+  actual forces trail the commanded ones as on hardware. ``fishsim.sim`` keeps the actual
+  forces in its ODE state and integrates :meth:`ActuatorBank.derivative`;
+* :func:`validate_schedule`, which checks a schedule against the actuator range over a
+  run's whole time grid before any simulation starts.
+
+Numbering in messages and error attributes is 1-based, as in the chain (module 1 .. N, the
+module nearest the head first) and in the paper (leg 1, leg 2). Arrays are 0-based:
+``forces[j - 1, i - 1]`` is module j, leg i.
+
+Units: N, s, Hz, N/s.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Literal, Protocol, runtime_checkable
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+__all__ = [
+    "ScheduleError",
+    "ActuatorRangeError",
+    "ForceSchedule",
+    "ConstantForce",
+    "PiecewiseLinearForce",
+    "FrequencyForce",
+    "FrequencyFunctionForce",
+    "LinearDriverSpec",
+    "ActuatorBank",
+    "validate_schedule",
+    "RK4_REAL_STABILITY_LIMIT",
+]
+
+RK4_REAL_STABILITY_LIMIT = 2.785293563405282
+"""|h lambda| at which classical RK4 loses stability on the negative real axis.
+
+It is the real root of 1 + z/2 + z^2/6 + z^3/24 = 0 (|R(z)| = 1 with R the RK4 amplification
+factor); a first-order lag of time constant T is integrated stably by RK4 for h < 2.785 T.
+"""
+
+
+class ScheduleError(ValueError):
+    """An invalid internal-force schedule, actuator spec or command."""
+
+
+class ActuatorRangeError(ScheduleError):
+    """A commanded internal force outside its linear driver's range.
+
+    Attributes:
+        module: module number, 1-based (1 = nearest the head).
+        leg: leg number, 1 or 2.
+        value: the commanded force, N.
+        force_min, force_max: the driver's allowed range, N.
+        time: the time of the command, s, where known (None otherwise).
+        batch_index: the index along a leading batch axis, where the command had one.
+    """
+
+    def __init__(
+        self,
+        module: int,
+        leg: int,
+        value: float,
+        force_min: float,
+        force_max: float,
+        time: float | None = None,
+        batch_index: tuple[int, ...] | None = None,
+    ) -> None:
+        self.module = module
+        self.leg = leg
+        self.value = value
+        self.force_min = force_min
+        self.force_max = force_max
+        self.time = time
+        self.batch_index = batch_index
+        where = f"module {module} leg {leg}"
+        if batch_index:
+            where += f" (batch index {batch_index})"
+        when = f" at t = {time:.6g} s" if time is not None else ""
+        super().__init__(
+            f"commanded internal force {value:.6g} N for {where}{when} is outside the linear "
+            f"driver range [{force_min:.6g}, {force_max:.6g}] N; change the schedule or the "
+            "LinearDriverSpec, or build ActuatorBank(..., out_of_range='clip') to saturate"
+        )
+
+
+# ---------------------------------------------------------------------------- schedules
+@runtime_checkable
+class ForceSchedule(Protocol):
+    """Anything that commands the internal forces of N modules x 2 legs."""
+
+    def command(self, t: float, drive_frequency: float) -> NDArray[np.float64]:
+        """(N, 2) commanded internal forces, N, at time t (s) and drive frequency (Hz)."""
+        ...
+
+
+def _check_n_modules(n_modules: object) -> int:
+    if isinstance(n_modules, bool) or not isinstance(n_modules, (int, np.integer)) or n_modules < 1:
+        raise ScheduleError(f"n_modules must be an integer >= 1, got {n_modules!r}")
+    return int(n_modules)
+
+
+def _first_bad(mask: NDArray[np.bool_]) -> tuple[int, ...]:
+    return tuple(int(i) for i in np.argwhere(mask)[0])
+
+
+def _module_leg_forces(
+    values: ArrayLike, n_modules: int, n_knots: int | None, what: str
+) -> NDArray[np.float64]:
+    """Broadcast forces to (N, 2) (n_knots None) or (K, N, 2); validate shape and finiteness.
+
+    Accepted shapes, K = n_knots: (), (N,), (N, 2) without knots; (K,), (K, N), (K, N, 2)
+    with knots. A force per module applies to both of its legs.
+    """
+    try:
+        arr = np.array(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ScheduleError(f"{what} must be numbers (N), got {values!r}") from None
+    lead: tuple[int, ...] = () if n_knots is None else (n_knots,)
+    allowed = [lead, lead + (n_modules,), lead + (n_modules, 2)]
+    if arr.shape not in allowed:
+        if n_knots is None:
+            shapes, sizes = "(), (N,) or (N, 2)", ""
+        else:
+            shapes, sizes = "(K,), (K, N) or (K, N, 2)", f"K = {n_knots} knots and "
+        raise ScheduleError(
+            f"{what} must have shape {shapes} with {sizes}N = {n_modules} modules "
+            f"(a scalar applies to every module and leg, a per-module value to both legs); "
+            f"got shape {arr.shape}"
+        )
+    finite = np.isfinite(arr)
+    if not finite.all():
+        idx = _first_bad(~finite)
+        raise ScheduleError(f"{what} must be finite, got {arr[idx]} at index {idx}")
+    if arr.ndim == len(lead):
+        arr = arr[..., None, None]
+    elif arr.ndim == len(lead) + 1:
+        arr = arr[..., None]
+    out = np.ascontiguousarray(np.broadcast_to(arr, lead + (n_modules, 2)), dtype=float)
+    out.setflags(write=False)
+    return out
+
+
+def _knot_axis(values: ArrayLike, what: str, unit: str, positive: bool) -> NDArray[np.float64]:
+    try:
+        axis = np.array(values, dtype=float)
+    except (TypeError, ValueError):
+        raise ScheduleError(f"{what} must be numbers ({unit}), got {values!r}") from None
+    if axis.ndim != 1 or axis.size < 2:
+        raise ScheduleError(
+            f"{what} must be a 1-D sequence of at least 2 values ({unit}), got shape "
+            f"{axis.shape}; for a force that does not vary use ConstantForce"
+        )
+    finite = np.isfinite(axis)
+    if not finite.all():
+        k = int(np.argmin(finite))
+        raise ScheduleError(f"{what} must be finite, got {what}[{k}] = {axis[k]} {unit}")
+    if positive and axis[0] <= 0.0:
+        raise ScheduleError(f"{what} must be > 0 {unit}, got {what}[0] = {axis[0]} {unit}")
+    steps = np.diff(axis)
+    if not (steps > 0.0).all():
+        k = int(np.argmin(steps > 0.0)) + 1
+        raise ScheduleError(
+            f"{what} must be strictly increasing, got {what}[{k}] = {axis[k]} {unit} "
+            f"<= {what}[{k - 1}] = {axis[k - 1]} {unit}"
+        )
+    axis.setflags(write=False)
+    return axis
+
+
+def _interpolate(
+    x: NDArray[np.float64] | float, axis: NDArray[np.float64], knots: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """Linear interpolation of (K, N, 2) knots at x (scalar or (T,)), held outside the axis.
+
+    Uses (1 - w) a + w b so the result is exact at every knot (w = 0 or 1).
+    """
+    idx = np.clip(np.searchsorted(axis, x, side="right") - 1, 0, axis.size - 2)
+    w = np.clip((x - axis[idx]) / (axis[idx + 1] - axis[idx]), 0.0, 1.0)
+    w = np.asarray(w)[..., None, None]
+    return (1.0 - w) * knots[idx] + w * knots[idx + 1]
+
+
+def _interpolate_scalar(
+    x: float, axis: Sequence[float], knots: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """:func:`_interpolate` for one float x with ``axis`` as a Python list (a few us per call)."""
+    k = min(max(bisect.bisect_right(axis, x) - 1, 0), len(axis) - 2)
+    w = min(max((x - axis[k]) / (axis[k + 1] - axis[k]), 0.0), 1.0)
+    return (1.0 - w) * knots[k] + w * knots[k + 1]
+
+
+def _check_scalar(value: float, what: str, unit: str) -> float:
+    value = float(value)
+    if not math.isfinite(value):
+        raise ScheduleError(f"{what} must be finite, got {value} {unit}")
+    return value
+
+
+def _check_series(values: ArrayLike, what: str, unit: str) -> NDArray[np.float64]:
+    arr = np.asarray(values, dtype=float)
+    if arr.ndim != 1:
+        raise ScheduleError(f"{what} must be 1-D (T,) in {unit}, got shape {arr.shape}")
+    finite = np.isfinite(arr)
+    if not finite.all():
+        k = int(np.argmin(finite))
+        raise ScheduleError(f"{what} must be finite, got {what}[{k}] = {arr[k]} {unit}")
+    return arr
+
+
+class ConstantForce:
+    """The same internal forces at all times and drive frequencies.
+
+    Args:
+        force: N; a scalar (every module and leg), (N,) per module (both legs) or (N, 2).
+        n_modules: N >= 1.
+
+    Raises:
+        ScheduleError: a shape that does not match N, or a non-finite force.
+    """
+
+    def __init__(self, force: ArrayLike, n_modules: int) -> None:
+        self.n_modules = _check_n_modules(n_modules)
+        self.force = _module_leg_forces(force, self.n_modules, None, "ConstantForce force")
+
+    def command(self, t: float, drive_frequency: float) -> NDArray[np.float64]:
+        """(N, 2) commanded forces, N (a read-only array, the same object every call)."""
+        return self.force
+
+    def commands(self, times: ArrayLike, drive_frequencies: ArrayLike) -> NDArray[np.float64]:
+        """(T, N, 2) commands at the times (T,) s; drive_frequencies (scalar or (T,)) unused."""
+        times = _check_series(times, "times", "s")
+        return np.broadcast_to(self.force, (times.size, self.n_modules, 2))
+
+    def __repr__(self) -> str:
+        return f"ConstantForce(force={self.force.tolist()}, n_modules={self.n_modules})"
+
+
+class PiecewiseLinearForce:
+    """Forces interpolated linearly in time between knots, held constant outside them.
+
+    Args:
+        times: (K,) knot times, s, K >= 2, finite and strictly increasing.
+        forces: N; (K,) the same for every module and leg, (K, N) per module, or (K, N, 2).
+        n_modules: N >= 1.
+
+    Before ``times[0]`` the command is ``forces[0]``, after ``times[-1]`` it is ``forces[-1]``.
+
+    Raises:
+        ScheduleError: times not 1-D, too short, non-finite or not strictly increasing;
+            forces of the wrong shape or non-finite.
+    """
+
+    def __init__(self, times: ArrayLike, forces: ArrayLike, n_modules: int) -> None:
+        self.n_modules = _check_n_modules(n_modules)
+        self.times = _knot_axis(times, "PiecewiseLinearForce times", "s", positive=False)
+        self.forces = _module_leg_forces(
+            forces, self.n_modules, self.times.size, "PiecewiseLinearForce forces"
+        )
+        self._time_list = self.times.tolist()
+
+    def command(self, t: float, drive_frequency: float) -> NDArray[np.float64]:
+        """(N, 2) commanded forces at time t (s), N; the drive frequency is not used."""
+        return _interpolate_scalar(_check_scalar(t, "time t", "s"), self._time_list, self.forces)
+
+    def commands(self, times: ArrayLike, drive_frequencies: ArrayLike) -> NDArray[np.float64]:
+        """(T, N, 2) commands at the times (T,) s in one vectorised evaluation."""
+        return _interpolate(_check_series(times, "times", "s"), self.times, self.forces)
+
+    def __repr__(self) -> str:
+        return f"PiecewiseLinearForce(times={self.times.tolist()}, n_modules={self.n_modules})"
+
+
+OutsideRule = Literal["raise", "hold"]
+
+
+class FrequencyForce:
+    """Forces tabulated over the drive frequency and interpolated linearly between entries.
+
+    This is the form an off-line planner (e.g. frequency matching in ``fishsim.modes``) fills:
+    for each drive frequency in the table, the internal forces that tune the body to it.
+
+    Args:
+        frequencies: (K,) drive frequencies, Hz, K >= 2, > 0 and strictly increasing.
+        forces: N; (K,) the same for every module and leg, (K, N) per module, or (K, N, 2).
+        n_modules: N >= 1.
+        outside: what a drive frequency outside [frequencies[0], frequencies[-1]] does:
+            ``"raise"`` (default; a :class:`ScheduleError` naming the table's range) or
+            ``"hold"`` (the nearest end entry).
+
+    The last evaluated frequency and its forces are cached: the drive frequency is piecewise
+    constant in time, so a run usually interpolates once per frequency change.
+    """
+
+    def __init__(
+        self,
+        frequencies: ArrayLike,
+        forces: ArrayLike,
+        n_modules: int,
+        outside: OutsideRule = "raise",
+    ) -> None:
+        self.n_modules = _check_n_modules(n_modules)
+        if outside not in ("raise", "hold"):
+            raise ScheduleError(f"outside must be 'raise' or 'hold', got {outside!r}")
+        self.outside: OutsideRule = outside
+        self.frequencies = _knot_axis(
+            frequencies, "FrequencyForce frequencies", "Hz", positive=True
+        )
+        self.forces = _module_leg_forces(
+            forces, self.n_modules, self.frequencies.size, "FrequencyForce forces"
+        )
+        self._cached_frequency = math.nan
+        self._cached_forces = self.forces[0]
+
+    @classmethod
+    def from_function(
+        cls,
+        function: Callable[[float], ArrayLike],
+        frequencies: ArrayLike,
+        n_modules: int,
+        outside: OutsideRule = "raise",
+    ) -> FrequencyForce:
+        """Tabulate ``function(frequency_Hz) -> forces`` (scalar, (N,) or (N, 2), N)."""
+        axis = _knot_axis(frequencies, "FrequencyForce frequencies", "Hz", positive=True)
+        n = _check_n_modules(n_modules)
+        table = np.stack(
+            [_module_leg_forces(function(float(f)), n, None, f"forces at {f} Hz") for f in axis]
+        )
+        return cls(axis, table, n, outside)
+
+    def _check_inside(self, frequencies: NDArray[np.float64]) -> None:
+        if self.outside == "hold":
+            return
+        lo, hi = self.frequencies[0], self.frequencies[-1]
+        bad = (frequencies < lo) | (frequencies > hi)
+        if bad.any():
+            value = float(np.atleast_1d(frequencies)[np.argmax(np.atleast_1d(bad))])
+            raise ScheduleError(
+                f"drive frequency {value:.6g} Hz is outside the FrequencyForce table "
+                f"[{lo:.6g}, {hi:.6g}] Hz; extend the table or pass outside='hold'"
+            )
+
+    def command(self, t: float, drive_frequency: float) -> NDArray[np.float64]:
+        """(N, 2) commanded forces at the drive frequency (Hz), N (read-only); t is unused."""
+        if drive_frequency == self._cached_frequency:
+            return self._cached_forces
+        f = _check_scalar(drive_frequency, "drive frequency", "Hz")
+        self._check_inside(np.float64(f))
+        out = _interpolate_scalar(f, self.frequencies.tolist(), self.forces)
+        out.setflags(write=False)
+        self._cached_frequency, self._cached_forces = f, out
+        return out
+
+    def commands(self, times: ArrayLike, drive_frequencies: ArrayLike) -> NDArray[np.float64]:
+        """(T, N, 2) commands for times (T,) s and drive frequencies (scalar or (T,)) Hz."""
+        times = _check_series(times, "times", "s")
+        freqs = np.broadcast_to(np.asarray(drive_frequencies, dtype=float), times.shape)
+        freqs = _check_series(freqs, "drive frequencies", "Hz")
+        self._check_inside(freqs)
+        return _interpolate(freqs, self.frequencies, self.forces)
+
+    def __repr__(self) -> str:
+        return (
+            f"FrequencyForce(frequencies={self.frequencies.tolist()}, "
+            f"n_modules={self.n_modules}, outside={self.outside!r})"
+        )
+
+
+class FrequencyFunctionForce:
+    """Forces given by any callable of the drive frequency.
+
+    Args:
+        function: ``function(drive_frequency_Hz) -> forces`` in N, a scalar, (N,) or (N, 2).
+            Its result is validated (shape, finiteness) at every new frequency.
+        n_modules: N >= 1.
+
+    The last frequency's result is cached, so the function runs once per frequency change.
+    """
+
+    def __init__(self, function: Callable[[float], ArrayLike], n_modules: int) -> None:
+        if not callable(function):
+            raise ScheduleError(f"function must be callable f(frequency_Hz) -> forces, got {function!r}")
+        self.function = function
+        self.n_modules = _check_n_modules(n_modules)
+        self._cached_frequency = math.nan
+        self._cached_forces: NDArray[np.float64] | None = None
+
+    def command(self, t: float, drive_frequency: float) -> NDArray[np.float64]:
+        """(N, 2) commanded forces at the drive frequency (Hz), N (read-only); t is unused."""
+        if drive_frequency == self._cached_frequency and self._cached_forces is not None:
+            return self._cached_forces
+        f = _check_scalar(drive_frequency, "drive frequency", "Hz")
+        out = _module_leg_forces(
+            self.function(f), self.n_modules, None, f"FrequencyFunctionForce forces at {f:.6g} Hz"
+        )
+        self._cached_frequency, self._cached_forces = f, out
+        return out
+
+    def __repr__(self) -> str:
+        return f"FrequencyFunctionForce({self.function!r}, n_modules={self.n_modules})"
+
+
+# ---------------------------------------------------------------------------- actuators
+# Default driver: a small ball-screw linear driver compressing the paper's leg spring
+# (k' = 4.1 N/mm, Li et al. §4) through the ring on the screw: force = k' x nut travel.
+_DEFAULT_LEG_STIFFNESS = 4.1e3  # N/m, the paper's elastic legs
+_DEFAULT_STROKE = 0.030  # m, usable nut travel of a small ball-screw stage
+_DEFAULT_NUT_SPEED = 0.020  # m/s, 1 mm lead at 1200 rpm of a small DC gearmotor
+_DEFAULT_TIME_CONSTANT = 0.05  # s, closed-loop force/position bandwidth ~ 3 Hz
+
+
+@dataclass(frozen=True)
+class LinearDriverSpec:
+    """One linear driver setting one leg's internal force (frozen, validated; SI).
+
+    Model: the actual force ``F`` follows the command ``c`` (clamped or rejected to lie in
+    ``[force_min, force_max]``) as ``dF/dt = clip((c - F) / time_constant, -rate_limit,
+    rate_limit)``: a first-order lag whose slope saturates at the rate limit.
+
+    Args:
+        force_min: lowest internal force, N, >= 0. Internal forces are compressive preloads
+            of the elastic legs; a driver cannot pull a compression spring, so negative values
+            are rejected (a leg at 0 N preload has no margin left: see ``fishsim.raprpm``).
+        force_max: highest internal force, N, > force_min.
+        rate_limit: largest |dF/dt|, N/s, > 0 (``math.inf`` for no limit).
+        time_constant: first-order lag time constant T, s, > 0 and finite. T = 0 (an ideal
+            driver) is not accepted: it has no finite derivative, and a bang-bang stand-in
+            chatters under a fixed-step integrator. Use a small T with an integrator step
+            h < 2.785 T for RK4 (see :meth:`ActuatorBank.max_stable_step`), or skip the
+            actuator state and feed the command to the legs directly.
+
+    Defaults (a small ball-screw driver compressing the paper's k' = 4.1 N/mm leg spring;
+    force = k' x nut travel, so :meth:`for_leg` gives them from the hardware figures):
+        force_min 0 N; force_max 123 N = 4.1 N/mm x 30 mm stroke (about twice the paper's
+        60 N operating point); rate_limit 82 N/s = 4.1 N/mm x 20 mm/s nut speed (1 mm lead at
+        1200 rpm); time_constant 0.05 s (a closed-loop bandwidth of about 3 Hz, typical of a
+        small DC gearmotor position loop). These are engineering estimates, not measurements
+        of the paper's rig, which set the preload by hand on a screw.
+
+    Raises:
+        ScheduleError: a non-numeric or non-finite value, or one outside the ranges above.
+    """
+
+    force_min: float = 0.0
+    force_max: float = _DEFAULT_LEG_STIFFNESS * _DEFAULT_STROKE
+    rate_limit: float = _DEFAULT_LEG_STIFFNESS * _DEFAULT_NUT_SPEED
+    time_constant: float = _DEFAULT_TIME_CONSTANT
+
+    def __post_init__(self) -> None:
+        for name in ("force_min", "force_max", "rate_limit", "time_constant"):
+            value = getattr(self, name)
+            if isinstance(value, bool):
+                raise ScheduleError(f"LinearDriverSpec {name} must be a number, got {value!r}")
+            try:
+                value = float(value)
+            except (TypeError, ValueError):
+                raise ScheduleError(
+                    f"LinearDriverSpec {name} must be a number, got {value!r}"
+                ) from None
+            if math.isnan(value) or (math.isinf(value) and name != "rate_limit"):
+                allowed = " (or inf for no limit)" if name == "rate_limit" else ""
+                raise ScheduleError(f"LinearDriverSpec {name} must be finite{allowed}, got {value}")
+            object.__setattr__(self, name, value)
+        if self.force_min < 0.0:
+            raise ScheduleError(
+                f"LinearDriverSpec force_min must be >= 0 N (internal forces are compressive "
+                f"preloads), got {self.force_min} N"
+            )
+        if self.force_max <= self.force_min:
+            raise ScheduleError(
+                f"LinearDriverSpec force_max must be > force_min = {self.force_min} N, "
+                f"got {self.force_max} N"
+            )
+        if self.rate_limit <= 0.0:
+            raise ScheduleError(
+                f"LinearDriverSpec rate_limit must be > 0 N/s (inf for none), got {self.rate_limit} N/s"
+            )
+        if self.time_constant <= 0.0:
+            raise ScheduleError(
+                f"LinearDriverSpec time_constant must be > 0 s (an ideal driver with T = 0 has no "
+                f"finite derivative; use a small T), got {self.time_constant} s"
+            )
+
+    @classmethod
+    def for_leg(
+        cls,
+        leg_stiffness: float,
+        stroke: float,
+        nut_speed: float,
+        time_constant: float = _DEFAULT_TIME_CONSTANT,
+        force_min: float = 0.0,
+    ) -> LinearDriverSpec:
+        """A driver that compresses a leg spring of stiffness k' (N/m) by moving a nut.
+
+        force_max = force_min + k' stroke (stroke in m), rate_limit = k' nut_speed (m/s).
+        """
+        for name, value in (("leg_stiffness", leg_stiffness), ("stroke", stroke), ("nut_speed", nut_speed)):
+            if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
+                raise ScheduleError(f"LinearDriverSpec.for_leg {name} must be finite and > 0, got {value!r}")
+        return cls(
+            force_min=force_min,
+            force_max=force_min + leg_stiffness * stroke,
+            rate_limit=leg_stiffness * nut_speed,
+            time_constant=time_constant,
+        )
+
+    def step_settling_time(self, step: float, band: float = 0.02) -> float:
+        """Closed-form time (s) for a step of |step| N from rest to stay within band x |step|.
+
+        While |c - F| > rate_limit T the slope is the rate limit; after that the lag decays as
+        exp(-t / T). Used to state the settling time of a spec; the tests check it by
+        integration.
+        """
+        step = abs(float(step))
+        if step == 0.0:
+            return 0.0
+        if not 0.0 < band < 1.0:
+            raise ScheduleError(f"band must lie in (0, 1), got {band}")
+        T, r = self.time_constant, self.rate_limit
+        knee = r * T  # error at which the rate limit stops binding, N
+        tol = band * step
+        if step <= knee:
+            return T * math.log(step / tol)
+        if tol >= knee:  # settles while still on the rate-limited ramp
+            return (step - tol) / r
+        return (step - knee) / r + T * math.log(knee / tol)
+
+
+ActuatorMode = Literal["raise", "clip"]
+
+
+class ActuatorBank:
+    """The 2N linear drivers of N modules, evaluated in one numpy expression.
+
+    Args:
+        spec: one :class:`LinearDriverSpec` for every driver, or a sequence of N (one per
+            module, both legs share it).
+        n_modules: N >= 1.
+        out_of_range: what a command outside ``[force_min, force_max]`` does:
+            ``"raise"`` (default) an :class:`ActuatorRangeError` naming the module, leg,
+            value and range; ``"clip"`` saturates it at the range (for RL policies whose
+            raw actions may leave the range). Non-finite commands always raise.
+
+    Arrays: forces are (N, 2) or, for a batched simulator, (B, N, 2); the per-driver
+    parameters are (N, 2) and broadcast over the batch axis.
+
+    Range: the actual force is kept in range because only in-range commands are admitted
+    and the lag moves the force monotonically towards the command, never past it. Under
+    RK4 with h <= T no step or stage overshoots the command (the RK4 factor for a linear
+    lag is positive, and a rate-limited step moves at most rate_limit h < rate_limit T),
+    so an actual force that starts in range stays in range. An actual force that starts
+    outside the range is pulled back towards the (in-range) command.
+    """
+
+    def __init__(
+        self,
+        spec: LinearDriverSpec | Sequence[LinearDriverSpec],
+        n_modules: int,
+        out_of_range: ActuatorMode = "raise",
+    ) -> None:
+        self.n_modules = _check_n_modules(n_modules)
+        if isinstance(spec, LinearDriverSpec):
+            specs = (spec,) * self.n_modules
+        else:
+            try:
+                specs = tuple(spec)
+            except TypeError:
+                raise ScheduleError(
+                    f"spec must be a LinearDriverSpec or a sequence of {self.n_modules}, got {spec!r}"
+                ) from None
+            if len(specs) != self.n_modules or not all(isinstance(s, LinearDriverSpec) for s in specs):
+                raise ScheduleError(
+                    f"spec must be one LinearDriverSpec or a sequence of exactly n_modules = "
+                    f"{self.n_modules} LinearDriverSpec, got {len(specs)} items "
+                    f"({', '.join(type(s).__name__ for s in specs)})"
+                )
+        if out_of_range not in ("raise", "clip"):
+            raise ScheduleError(f"out_of_range must be 'raise' or 'clip', got {out_of_range!r}")
+        self.specs: tuple[LinearDriverSpec, ...] = specs
+        self.out_of_range: ActuatorMode = out_of_range
+
+        def per_driver(name: str) -> NDArray[np.float64]:
+            col = np.array([getattr(s, name) for s in specs], dtype=float)
+            arr = np.ascontiguousarray(np.repeat(col[:, None], 2, axis=1))
+            arr.setflags(write=False)
+            return arr
+
+        self.force_min = per_driver("force_min")  # (N, 2) N
+        self.force_max = per_driver("force_max")  # (N, 2) N
+        self.rate_limit = per_driver("rate_limit")  # (N, 2) N/s
+        self.time_constant = per_driver("time_constant")  # (N, 2) s
+        self._inv_time_constant = 1.0 / self.time_constant
+        self._shape = (self.n_modules, 2)
+
+    def max_stable_step(self, integrator: Literal["rk4", "euler"] = "rk4") -> float:
+        """Largest fixed step (s) for which the linear lag integrates stably.
+
+        RK4: 2.785 T_min; explicit or semi-implicit Euler on this first-order state: 2 T_min.
+        Steps up to T_min also guarantee no overshoot of the command (see the class notes).
+        """
+        factor = {"rk4": RK4_REAL_STABILITY_LIMIT, "euler": 2.0}.get(integrator)
+        if factor is None:
+            raise ScheduleError(f"integrator must be 'rk4' or 'euler', got {integrator!r}")
+        return factor * float(self.time_constant.min())
+
+    def _shape_error(self, what: str, shape: tuple[int, ...]) -> ScheduleError:
+        return ScheduleError(
+            f"{what} must have shape (N, 2) or (B, N, 2) with N = {self.n_modules} modules, "
+            f"got {shape}"
+        )
+
+    def admit(self, command: ArrayLike, time: float | None = None) -> NDArray[np.float64]:
+        """The command (N, 2) or (B, N, 2), N, as the drivers accept it.
+
+        Returns it unchanged (mode ``"raise"``) or saturated at the range (``"clip"``).
+
+        Raises:
+            ScheduleError: wrong shape or a non-finite value.
+            ActuatorRangeError: a value outside the range in mode ``"raise"`` (the first one
+                found, with its module, leg and, where given, time).
+        """
+        c = np.asarray(command, dtype=float)
+        if c.shape[-2:] != self._shape or c.ndim > 3:
+            raise self._shape_error("command", c.shape)
+        if self.out_of_range == "clip":
+            if not np.isfinite(c).all():
+                self._raise_bad(c, ~np.isfinite(c), time)
+            return np.minimum(np.maximum(c, self.force_min), self.force_max)
+        ok = (c >= self.force_min) & (c <= self.force_max)  # False for NaN as well
+        if not ok.all():
+            self._raise_bad(c, ~ok, time)
+        return c
+
+    def _raise_bad(self, c: NDArray[np.float64], bad: NDArray[np.bool_], time: float | None) -> None:
+        idx = _first_bad(bad)
+        *batch, j, i = idx
+        value = float(c[idx])
+        if not math.isfinite(value):
+            when = f" at t = {time:.6g} s" if time is not None else ""
+            where = f" (batch index {tuple(batch)})" if batch else ""
+            raise ScheduleError(
+                f"commanded internal force for module {j + 1} leg {i + 1}{where}{when} must be "
+                f"finite, got {value}"
+            )
+        raise ActuatorRangeError(
+            j + 1, i + 1, value, float(self.force_min[j, i]), float(self.force_max[j, i]),
+            time, tuple(batch) or None,
+        )
+
+    def initial_state(self, command: ArrayLike) -> NDArray[np.float64]:
+        """Actual forces at t = 0, N: a fresh copy of the admitted command ((N, 2) or (B, N, 2)).
+
+        The drivers start settled on the first command (clipped in mode ``"clip"``; an
+        out-of-range command raises in mode ``"raise"``).
+        """
+        return np.array(self.admit(command), dtype=float)
+
+    def derivative(self, actual: NDArray[np.float64], command: ArrayLike) -> NDArray[np.float64]:
+        """d(actual)/dt, N/s, shape of ``actual`` ((N, 2) or (B, N, 2)).
+
+        ``clip((admit(command) - actual) / T, -rate_limit, rate_limit)``; the command may be
+        (N, 2) for a batched ``actual``. ``actual`` is not checked (the simulator watches its
+        state for divergence).
+        """
+        c = self.admit(command)
+        rate = (c - actual) * self._inv_time_constant
+        return np.minimum(np.maximum(rate, -self.rate_limit), self.rate_limit)
+
+    def __repr__(self) -> str:
+        specs = self.specs[0] if len(set(self.specs)) == 1 else list(self.specs)
+        return f"ActuatorBank({specs!r}, n_modules={self.n_modules}, out_of_range={self.out_of_range!r})"
+
+
+# ---------------------------------------------------------------------------- run checks
+def validate_schedule(
+    schedule: ForceSchedule,
+    times: ArrayLike,
+    drive_frequencies: float | ArrayLike | Callable[[float], float],
+    bank: ActuatorBank,
+) -> NDArray[np.float64]:
+    """Check a schedule against the actuator range over a run's time grid, before the run.
+
+    Args:
+        schedule: any :class:`ForceSchedule`; its vectorised ``commands(times, freqs)`` is used
+            where it has one, otherwise ``command`` is called at every time.
+        times: (T,) time grid of the run, s, finite and non-decreasing, T >= 1.
+        drive_frequencies: Hz; a scalar, (T,) values on the grid, or a callable
+            ``frequency(t)`` (e.g. the drive's ``frequency``).
+        bank: the actuators that will realise it. The range is always checked strictly here,
+            whatever the bank's ``out_of_range`` mode: call this to reject schedules that would
+            need clipping.
+
+    Returns:
+        (T, N, 2) the commanded forces on the grid, N.
+
+    Raises:
+        ScheduleError: a bad grid, a command of the wrong shape or non-finite, a schedule
+            error (e.g. a drive frequency outside a FrequencyForce table).
+        ActuatorRangeError: the first command outside the range, naming time, module and leg.
+    """
+    grid = _check_series(times, "times", "s")
+    if grid.size == 0:
+        raise ScheduleError("times must hold at least one time, got an empty grid")
+    if (np.diff(grid) < 0).any():
+        k = int(np.argmax(np.diff(grid) < 0)) + 1
+        raise ScheduleError(
+            f"times must be non-decreasing, got times[{k}] = {grid[k]} s < times[{k - 1}] = {grid[k - 1]} s"
+        )
+    if callable(drive_frequencies):
+        freqs = np.array([float(drive_frequencies(float(t))) for t in grid])
+    else:
+        freqs = np.asarray(drive_frequencies, dtype=float)
+        if freqs.ndim == 0:
+            freqs = np.full(grid.shape, float(freqs))
+        elif freqs.shape != grid.shape:
+            raise ScheduleError(
+                f"drive_frequencies must be a scalar, a callable of t or shape {grid.shape} "
+                f"like times, got shape {freqs.shape}"
+            )
+    freqs = _check_series(freqs, "drive frequencies", "Hz")
+
+    vectorised = getattr(schedule, "commands", None)
+    if vectorised is not None:
+        cmds = np.asarray(vectorised(grid, freqs), dtype=float)
+    else:
+        cmds = np.array([schedule.command(float(t), float(f)) for t, f in zip(grid, freqs)], dtype=float)
+    expected = (grid.size, bank.n_modules, 2)
+    if cmds.shape != expected:
+        raise ScheduleError(
+            f"schedule {schedule!r} gives commands of shape {cmds.shape[1:]} per time, but the "
+            f"actuator bank has N = {bank.n_modules} modules: expected (N, 2) = {expected[1:]}"
+        )
+    ok = (cmds >= bank.force_min) & (cmds <= bank.force_max)
+    if not ok.all():
+        k, j, i = _first_bad(~ok)
+        value = float(cmds[k, j, i])
+        if not math.isfinite(value):
+            raise ScheduleError(
+                f"schedule {schedule!r} commands a non-finite force {value} for module {j + 1} "
+                f"leg {i + 1} at t = {grid[k]:.6g} s"
+            )
+        raise ActuatorRangeError(
+            j + 1, i + 1, value, float(bank.force_min[j, i]), float(bank.force_max[j, i]),
+            float(grid[k]),
+        )
+    return cmds
