@@ -56,5 +56,8 @@ def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
 
+from fishsim.cli import module as _module  # noqa: E402,F401
+
+
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())
