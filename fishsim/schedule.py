@@ -394,7 +394,9 @@ class FrequencyFunctionForce:
 
     def __init__(self, function: Callable[[float], ArrayLike], n_modules: int) -> None:
         if not callable(function):
-            raise ScheduleError(f"function must be callable f(frequency_Hz) -> forces, got {function!r}")
+            raise ScheduleError(
+                f"function must be callable f(frequency_Hz) -> forces, got {function!r}"
+            )
         self.function = function
         self.n_modules = _check_n_modules(n_modules)
         self._cached_frequency = math.nan
@@ -488,7 +490,8 @@ class LinearDriverSpec:
             )
         if self.rate_limit <= 0.0:
             raise ScheduleError(
-                f"LinearDriverSpec rate_limit must be > 0 N/s (inf for none), got {self.rate_limit} N/s"
+                f"LinearDriverSpec rate_limit must be > 0 N/s (inf for none), "
+                f"got {self.rate_limit} N/s"
             )
         if self.time_constant <= 0.0:
             raise ScheduleError(
@@ -509,9 +512,15 @@ class LinearDriverSpec:
 
         force_max = force_min + k' stroke (stroke in m), rate_limit = k' nut_speed (m/s).
         """
-        for name, value in (("leg_stiffness", leg_stiffness), ("stroke", stroke), ("nut_speed", nut_speed)):
-            if not (isinstance(value, (int, float, np.floating)) and math.isfinite(value) and value > 0):
-                raise ScheduleError(f"LinearDriverSpec.for_leg {name} must be finite and > 0, got {value!r}")
+        checks = (("leg_stiffness", leg_stiffness), ("stroke", stroke), ("nut_speed", nut_speed))
+        for name, value in checks:
+            number = isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(
+                value, bool
+            )
+            if not (number and math.isfinite(value) and value > 0):
+                raise ScheduleError(
+                    f"LinearDriverSpec.for_leg {name} must be finite and > 0, got {value!r}"
+                )
         return cls(
             force_min=force_min,
             force_max=force_min + leg_stiffness * stroke,
@@ -581,9 +590,11 @@ class ActuatorBank:
                 specs = tuple(spec)
             except TypeError:
                 raise ScheduleError(
-                    f"spec must be a LinearDriverSpec or a sequence of {self.n_modules}, got {spec!r}"
+                    f"spec must be a LinearDriverSpec or a sequence of {self.n_modules}, "
+                    f"got {spec!r}"
                 ) from None
-            if len(specs) != self.n_modules or not all(isinstance(s, LinearDriverSpec) for s in specs):
+            all_specs = all(isinstance(s, LinearDriverSpec) for s in specs)
+            if len(specs) != self.n_modules or not all_specs:
                 raise ScheduleError(
                     f"spec must be one LinearDriverSpec or a sequence of exactly n_modules = "
                     f"{self.n_modules} LinearDriverSpec, got {len(specs)} items "
@@ -646,7 +657,9 @@ class ActuatorBank:
             self._raise_bad(c, ~ok, time)
         return c
 
-    def _raise_bad(self, c: NDArray[np.float64], bad: NDArray[np.bool_], time: float | None) -> None:
+    def _raise_bad(
+        self, c: NDArray[np.float64], bad: NDArray[np.bool_], time: float | None
+    ) -> None:
         idx = _first_bad(bad)
         *batch, j, i = idx
         value = float(c[idx])
@@ -683,7 +696,10 @@ class ActuatorBank:
 
     def __repr__(self) -> str:
         specs = self.specs[0] if len(set(self.specs)) == 1 else list(self.specs)
-        return f"ActuatorBank({specs!r}, n_modules={self.n_modules}, out_of_range={self.out_of_range!r})"
+        return (
+            f"ActuatorBank({specs!r}, n_modules={self.n_modules}, "
+            f"out_of_range={self.out_of_range!r})"
+        )
 
 
 # ---------------------------------------------------------------------------- run checks
@@ -719,7 +735,8 @@ def validate_schedule(
     if (np.diff(grid) < 0).any():
         k = int(np.argmax(np.diff(grid) < 0)) + 1
         raise ScheduleError(
-            f"times must be non-decreasing, got times[{k}] = {grid[k]} s < times[{k - 1}] = {grid[k - 1]} s"
+            f"times must be non-decreasing, got times[{k}] = {grid[k]} s < "
+            f"times[{k - 1}] = {grid[k - 1]} s"
         )
     if callable(drive_frequencies):
         freqs = np.array([float(drive_frequencies(float(t))) for t in grid])
@@ -738,7 +755,9 @@ def validate_schedule(
     if vectorised is not None:
         cmds = np.asarray(vectorised(grid, freqs), dtype=float)
     else:
-        cmds = np.array([schedule.command(float(t), float(f)) for t, f in zip(grid, freqs)], dtype=float)
+        cmds = np.array(
+            [schedule.command(float(t), float(f)) for t, f in zip(grid, freqs)], dtype=float
+        )
     expected = (grid.size, bank.n_modules, 2)
     if cmds.shape != expected:
         raise ScheduleError(
