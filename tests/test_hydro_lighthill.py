@@ -1,0 +1,136 @@
+"""Lighthill's trailing-edge force: the 1960 small-amplitude thrust, the shedding switch and
+energy, and its mapping to generalised forces."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from test_hydro import rot
+
+from fishsim.hydro import FluidSpec, Hydrodynamics, SegmentShape, SegmentState, lighthill_force
+
+RHO = 1000.0
+SPAN = 0.1
+M_L = RHO * np.pi * SPAN**2 / 4  # beta = 1
+SHAPE_1 = SegmentShape([0.5], [0.08], [0.03], fin_span=SPAN, fin_chord=0.05)
+
+BODY_LENGTH = 0.5  # m, head at x = 0, tail at x = -L (x forward)
+WAVENUMBER = 2 * np.pi / BODY_LENGTH  # one wavelength on the body, 1/m
+OMEGA = 2 * np.pi * 2.0  # 2 Hz, so the wave speed is c = omega/k = 1 m/s
+
+
+def tail_state(t: float, tail_amplitude: float, stream: float) -> SegmentState:
+    """Tail kinematics of a body held in a stream U (current (-U, 0): head to tail) with the
+    travelling wave h = a(s) sin(k s - omega t), s = -x the distance from the head, a(s) =
+    a_L (s/L)^2 growing to the tail. The tail point stays at x = -L (small amplitude: no surge),
+    its tangent (forward) is (1, dh/dx) normalised, its velocity (0, dh/dt)."""
+    s = BODY_LENGTH
+    phase = WAVENUMBER * s - OMEGA * t
+    a, da = tail_amplitude, 2 * tail_amplitude / s
+    h_t = -OMEGA * a * np.cos(phase)
+    h_x = -(da * np.sin(phase) + a * WAVENUMBER * np.cos(phase))  # dh/dx = -dh/ds
+    r_tail = rot(np.arctan(h_x))
+    twist = np.array([*(r_tail.T @ np.array([0.0, h_t])), 0.0])
+    return SegmentState(
+        position=np.array([[-s / 2, 0.0]]),
+        rotation=r_tail[None],
+        twist=np.zeros((1, 3)),
+        jacobian=np.eye(3)[None],
+        drift=np.zeros((1, 3)),
+        tail_position=np.array([-s, a * np.sin(phase)]),
+        tail_rotation=r_tail,
+        tail_twist=twist,
+        tail_jacobian=np.eye(3),
+    )
+
+
+def lighthill_1960(tail_amplitude: float, stream: float) -> float:
+    """T = 1/2 m(L) [<h_t^2> - U^2 <h_x^2>] at the tail for the wave of :func:`tail_state`."""
+    a, da = tail_amplitude, 2 * tail_amplitude / BODY_LENGTH
+    mean_ht2 = 0.5 * (OMEGA * a) ** 2
+    mean_hx2 = 0.5 * (da**2 + (a * WAVENUMBER) ** 2)
+    return 0.5 * M_L * (mean_ht2 - stream**2 * mean_hx2)
+
+
+def mean_tail_force(tail_amplitude: float, stream: float, samples: int = 256) -> np.ndarray:
+    """Average of the world tail force over one period (uniform samples: exact for a periodic
+    trigonometric polynomial up to degree samples - 1, so quadrature error is negligible)."""
+    hydro = Hydrodynamics(FluidSpec.dry(lighthill=True, current=(-stream, 0.0)), SHAPE_1)
+    period = 2 * np.pi / OMEGA
+    times = np.arange(samples) * period / samples
+    return np.mean([hydro.evaluate(tail_state(t, tail_amplitude, stream), t).tail_force for t in times], axis=0)
+
+
+@pytest.mark.parametrize(
+    ("stream", "sign"),
+    [(0.3, 1.0), (0.5, 1.0), (1.2, -1.0)],  # c = 1 m/s; thrust iff c^2 > U^2 (1 + (a'/(a k))^2)
+)
+def test_mean_tail_force_is_lighthill_1960(stream: float, sign: float) -> None:
+    """Small amplitude (a_L k = 0.063): the period-averaged forward force equals Lighthill's
+    1960 thrust within 2 % (the large-amplitude force differs at relative order (a k)^2 ~ 0.4 %).
+    Thrust points forward (+x, towards the head) when the wave outruns the stream and becomes drag
+    when the stream is faster; the mean lateral force vanishes (to 1e-9 of the thrust)."""
+    amplitude = 0.005
+    mean = mean_tail_force(amplitude, stream)
+    expected = lighthill_1960(amplitude, stream)
+    assert np.sign(expected) == sign and np.sign(mean[0]) == sign
+    assert mean[0] == pytest.approx(expected, rel=0.02)
+    assert abs(mean[1]) < 1e-9 * abs(expected)
+
+
+def test_lighthill_1960_is_the_small_amplitude_limit() -> None:
+    """The relative difference from the 1960 formula falls like a^2 (halving the amplitude
+    divides it by 4 within 5 %), so the leading order is exact, not merely close."""
+    errors = [mean_tail_force(a, 0.5)[0] / lighthill_1960(a, 0.5) - 1 for a in (0.02, 0.01)]
+    assert abs(errors[0]) > 1e-4  # the large-amplitude theory does differ at finite amplitude
+    assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.05)
+
+
+def test_force_formula_and_shedding_switch() -> None:
+    """F = m sigma(u) (1/2 w^2, -u w) in the tail frame; zero when u <= 0 (no shedding from the
+    trailing edge); linear ramp with a switch speed. Rounding tolerance 1e-14."""
+    np.testing.assert_allclose(lighthill_force(2.0, np.array([0.5, 0.3])), [0.09, -0.3], atol=1e-14)
+    np.testing.assert_array_equal(lighthill_force(2.0, np.array([-0.5, 0.3])), [0.0, 0.0])
+    np.testing.assert_array_equal(lighthill_force(2.0, np.array([0.0, 0.3])), [0.0, 0.0])
+    np.testing.assert_allclose(lighthill_force(2.0, np.array([0.5, 0.3]), switch_speed=1.0), [0.045, -0.15], atol=1e-14)
+    np.testing.assert_allclose(lighthill_force(2.0, np.array([1.5, 0.3]), switch_speed=1.0), [0.09, -0.9], atol=1e-14)
+
+
+@pytest.mark.parametrize("switch_speed", [0.0, 0.3])
+def test_tail_term_never_adds_energy(switch_speed: float) -> None:
+    """Random tail states in a current: power of the tail force relative to the fluid,
+    F . v_rel = -1/2 m sigma u w^2 <= 0, and in still water the generalised power v . Q <= 0
+    (exact inequalities; 1e-14 slack)."""
+    rng = np.random.default_rng(31)
+    for current in ((0.0, 0.0), (-0.4, 0.2)):
+        hydro = Hydrodynamics(FluidSpec.dry(lighthill=True, current=current, lighthill_switch_speed=switch_speed), SHAPE_1)
+        for _ in range(300):
+            heading = rng.uniform(-np.pi, np.pi)
+            jac = rng.normal(size=(3, 4))
+            v = rng.normal(size=4)
+            seg = SegmentState(
+                np.zeros((1, 2)), rot(heading)[None], np.zeros((1, 3)), rng.normal(size=(1, 3, 4)), np.zeros((1, 3)),
+                np.zeros(2), rot(heading), jac @ v, jac,
+            )
+            result = hydro.evaluate(seg, 0.0)
+            v_rel = rot(heading) @ seg.tail_twist[:2] - np.array(current)
+            assert result.tail_force @ v_rel <= 1e-14
+            if current == (0.0, 0.0):
+                assert v @ result.force <= 1e-14
+
+
+def test_generalised_force_uses_tail_jacobian() -> None:
+    """Q = J_tail[:2]^T R_tail^T F_world (1e-14), and the tail force enters the last segment's
+    wrench at its centre with the moment arm of the trailing edge."""
+    rng = np.random.default_rng(32)
+    heading = 0.6
+    jac = rng.normal(size=(3, 5))
+    seg = SegmentState(
+        np.array([[0.2, 0.1]]), rot(heading)[None], np.zeros((1, 3)), rng.normal(size=(1, 3, 5)), np.zeros((1, 3)),
+        np.array([0.2, 0.1]) + rot(heading) @ np.array([-0.25, 0.0]), rot(heading), np.array([0.8, 0.3, 0.0]), jac,
+    )
+    result = Hydrodynamics(FluidSpec.dry(lighthill=True), SHAPE_1).evaluate(seg, 0.0)
+    local = rot(heading).T @ result.tail_force
+    np.testing.assert_allclose(local, [0.5 * M_L * 0.09, -M_L * 0.24], rtol=1e-14)
+    np.testing.assert_allclose(result.force, jac[:2].T @ local, atol=1e-14)
+    np.testing.assert_allclose(result.segment_wrench[0], [local[0], local[1], -0.25 * local[1]], atol=1e-14)
