@@ -49,7 +49,7 @@ MM = 1e-3
 N_PER_MM = 1e3
 """One N/mm in N/m."""
 
-_SIDES = np.array([-1.0, 1.0])  # s_1 = -1 (leg A1B1, left), s_2 = +1 (leg A2B2, right)
+_SIDES = np.array([-1.0, 1.0])  # s_1 = -1 (leg A1B1 at -X), s_2 = +1 (leg A2B2 at +X)
 
 
 class GeometryError(ValueError):
