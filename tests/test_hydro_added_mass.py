@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from test_hydro import make_shape, planar_chain_state, random_state, rot
 
-from fishsim.hydro import FluidSpec, Hydrodynamics, SegmentShape, SegmentState, StripAddedMass, coriolis_munk
+from fishsim.hydro import FluidSpec, Hydrodynamics, SegmentShape, SegmentState, StripAddedMass
 
 ADDED_MASS_ONLY = FluidSpec.dry(added_mass=True)
 
@@ -53,13 +53,25 @@ def test_munk_moment() -> None:
 
 
 def test_coriolis_does_no_work() -> None:
-    """nu^T C_A(nu) nu = 0 for random diagonal masses (with m11 != 0 too) to 1e-12 relative."""
+    """nu_r^T C_A(nu_r) nu_r = 0: with the relative acceleration zeroed (drift = d/dt(R^T c, 0),
+    zero in still water) the bias wrench is -C_A nu_r nu_r alone, so nu_r . w = 0 for random
+    twists and headings, to 1e-12 of nu_r^T M_A nu_r / 1 s (rounding)."""
     rng = np.random.default_rng(11)
-    masses = rng.uniform(0.1, 5.0, (200, 3))
-    twist = rng.normal(size=(200, 3))
-    work = np.einsum("si,si->s", twist, coriolis_munk(masses, twist))
-    scale = np.einsum("si,si->s", masses, twist**2)
-    assert np.all(np.abs(work) <= 1e-12 * scale)
+    shape = make_shape(6)
+    term = StripAddedMass(FluidSpec(), shape)
+    mass = term.mass_diagonal()
+    for current in ((0.0, 0.0), (0.7, -0.3)):
+        hydro = Hydrodynamics(FluidSpec.dry(added_mass=True, current=current), shape)
+        for _ in range(50):
+            seg = random_state(rng, 6, 8)
+            c_local = np.einsum("sji,j->si", seg.rotation, np.array(current))
+            r = seg.twist[:, 2]
+            drift = np.stack([r * c_local[:, 1], -r * c_local[:, 0], np.zeros(6)], 1)
+            wrench = hydro.evaluate(seg._replace(drift=drift), 0.0).segment_wrench
+            nu_r = seg.twist - np.concatenate([c_local, np.zeros((6, 1))], 1)
+            work = np.einsum("si,si->s", nu_r, wrench)
+            assert np.any(wrench)
+            assert np.all(np.abs(work) <= 1e-12 * np.einsum("si,si->s", mass, nu_r**2))
 
 
 def test_mass_matrix_symmetric_psd() -> None:

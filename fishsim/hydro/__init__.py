@@ -16,7 +16,7 @@ Frames: local x forward along the body (towards the head), local y to the fish's
 of the plane; twists are local (body-frame components). SI units throughout.
 """
 
-from fishsim.hydro.added_mass import StripAddedMass, coriolis_munk
+from fishsim.hydro.added_mass import StripAddedMass
 from fishsim.hydro.base import HydroTerm, RelativeFlow, TermOutput, relative_flow
 from fishsim.hydro.drag import MorisonDrag
 from fishsim.hydro.lighthill import LighthillTail, lighthill_force
@@ -49,7 +49,6 @@ __all__ = [
     "StripAddedMass",
     "TERM_NAMES",
     "TermOutput",
-    "coriolis_munk",
     "lighthill_force",
     "relative_flow",
 ]

@@ -39,26 +39,7 @@ from numpy.typing import NDArray
 from fishsim.hydro.base import RelativeFlow, TermOutput
 from fishsim.hydro.spec import FluidSpec, SegmentShape
 
-__all__ = ["StripAddedMass", "coriolis_munk"]
-
-
-def coriolis_munk(mass_diagonal: NDArray[np.float64], twist: NDArray[np.float64]) -> NDArray[np.float64]:
-    """C_A(nu) nu for diagonal planar added mass, all segments at once.
-
-    Args:
-        mass_diagonal: (S, 3) (m11, m22, m66), kg, kg, kg m^2.
-        twist: (S, 3) (u, v, r), m/s, m/s, rad/s.
-
-    Returns:
-        (S, 3) (-m22 v r, m11 u r, (m22 - m11) u v), N, N, N m.
-    """
-    u, v, r = twist[:, 0], twist[:, 1], twist[:, 2]
-    m11, m22 = mass_diagonal[:, 0], mass_diagonal[:, 1]
-    out = np.empty_like(twist)
-    out[:, 0] = -m22 * v * r
-    out[:, 1] = m11 * u * r
-    out[:, 2] = (m22 - m11) * u * v
-    return out
+__all__ = ["StripAddedMass"]
 
 
 class StripAddedMass:
@@ -75,17 +56,27 @@ class StripAddedMass:
         lateral = fluid.added_mass_coefficient * fluid.density * np.pi * shape.depth**2 / 4.0 * shape.length
         self._mass = np.stack([np.zeros_like(lateral), lateral, lateral * shape.length**2 / 12.0], axis=1)
         self._mass.setflags(write=False)
+        self._lateral = self._mass[:, 1].copy()  # m22 per segment, kg
 
     def mass_diagonal(self) -> NDArray[np.float64]:
         """(S, 3) diagonal (0, m_a, m_a L^2/12) of each segment's local M_A, kg, kg, kg m^2."""
         return self._mass
 
     def evaluate(self, flow: RelativeFlow) -> TermOutput:
-        """Bias wrench -[M_A (Jdot v - dc_local/dt) + C_A(nu_r) nu_r] at each centre."""
-        acceleration = flow.drift.copy()
-        r = flow.twist[:, 2]
-        # nudot_r = nudot - d/dt (R^T c, 0); d/dt R^T c = r (c_y, -c_x)
-        acceleration[:, 0] -= r * flow.current_local[:, 1]
-        acceleration[:, 1] += r * flow.current_local[:, 0]
-        wrench = -(self._mass * acceleration + coriolis_munk(self._mass, flow.twist))
+        """Bias wrench -[M_A (Jdot v - d/dt (R^T c, 0)) + C_A(nu_r) nu_r] at each centre."""
+        twist = flow.twist
+        r = twist[:, 2]
+        if flow.current_local is None:
+            acceleration = flow.drift
+        else:
+            # nudot_r = nudot - d/dt (R^T c, 0) with d/dt R^T c = r (c_y, -c_x)
+            acceleration = flow.drift.copy()
+            acceleration[:, 0] -= r * flow.current_local[:, 1]
+            acceleration[:, 1] += r * flow.current_local[:, 0]
+        wrench = self._mass * acceleration
+        np.negative(wrench, out=wrench)
+        # -C_A(nu) nu = (m22 v r, -m11 u r, -(m22 - m11) u v), with m11 = 0 for a slender strip
+        lateral_momentum = self._lateral * twist[:, 1]
+        wrench[:, 0] += lateral_momentum * r
+        wrench[:, 2] -= lateral_momentum * twist[:, 0]
         return TermOutput(wrench, None)

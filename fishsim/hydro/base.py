@@ -24,19 +24,21 @@ class RelativeFlow(NamedTuple):
 
     Attributes (shapes):
         twist: (S, 3) relative twist nu_r = nu - (R^T c, 0) at each centre, m/s, m/s, rad/s.
-        current_local: (S, 2) the current c in each segment's frame, R^T c, m/s.
+        current_local: (S, 2) the current c in each segment's frame, R^T c, m/s; None in still
+            water (so terms can skip the current's work).
         drift: (S, 3) Jdot v at each centre (body-frame components), as in SegmentState.
         tail_twist: (3,) relative twist at the trailing edge in the tail frame.
     """
 
     twist: NDArray[np.float64]
-    current_local: NDArray[np.float64]
+    current_local: NDArray[np.float64] | None
     drift: NDArray[np.float64]
     tail_twist: NDArray[np.float64]
 
 
 class TermOutput(NamedTuple):
-    """What one term contributes (None where it has no such part).
+    """What one term contributes (None where it has no such part): fresh arrays, owned by the
+    caller, which may modify them.
 
     Attributes:
         segment_wrench: (S, 3) local (F_x, F_y, M_z) on each segment about its centre, N, N m.
@@ -65,12 +67,11 @@ class HydroTerm(Protocol):
 def relative_flow(state: SegmentState, current: NDArray[np.float64] | None) -> RelativeFlow:
     """Kinematics relative to a uniform current ``current`` ((2,) m/s world, None = still)."""
     if current is None:
-        zeros = np.zeros((state.twist.shape[0], 2))
-        return RelativeFlow(state.twist, zeros, state.drift, state.tail_twist)
-    # R^T c for every segment: rotation columns are the local axes, so (R^T c)_i = R[:, :, i] . c
-    current_local = np.einsum("sji,j->si", state.rotation, current)
+        return RelativeFlow(state.twist, None, state.drift, state.tail_twist)
+    # R^T c for every segment: (c @ R)[s, i] = sum_j c_j R[s, j, i]
+    current_local = current @ state.rotation
     twist = state.twist.copy()
     twist[:, :2] -= current_local
     tail_twist = state.tail_twist.copy()
-    tail_twist[:2] -= state.tail_rotation.T @ current
+    tail_twist[:2] -= current @ state.tail_rotation
     return RelativeFlow(twist, current_local, state.drift, tail_twist)

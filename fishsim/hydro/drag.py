@@ -48,14 +48,15 @@ class MorisonDrag:
 
     def __init__(self, fluid: FluidSpec, shape: SegmentShape) -> None:
         nodes, weights = np.polynomial.legendre.leggauss(fluid.gauss_points)
-        half = 0.5 * shape.length[:, None]
-        self._nodes = half * nodes[None, :]  # (S, n) xi, m
-        self._weights = half * weights[None, :]  # (S, n) dxi weights, m
-        self._moment_weights = self._weights * self._nodes  # (S, n) xi dxi, m^2
-        # coefficient of |v| v per unit length, kg/m^2
-        self._normal = 0.5 * fluid.density * fluid.normal_drag_coefficient * shape.depth
-        # tangential force per (|u| u), integrated over the length: kg/m
-        self._tangential = 0.5 * fluid.density * fluid.skin_friction_coefficient * shape.wetted_perimeter * shape.length
+        half = 0.5 * shape.length[:, None]  # (S, 1), m
+        self._nodes = half * nodes[None, :]  # (S, n) xi of the Gauss points, m
+        # int g dxi = (L/2) sum_k w_k g(xi_k) and int xi g dxi = (L/2)^2 sum_k w_k x_k g(xi_k):
+        # one (S, n) @ (n, 2) product, then per-segment factors
+        self._weights = np.stack([weights, weights * nodes], axis=1)  # (n, 2)
+        normal = 0.5 * fluid.density * fluid.normal_drag_coefficient * shape.depth  # kg/m^2
+        self._normal_factors = -normal[:, None] * np.concatenate([half, half**2], axis=1)  # (S, 2)
+        # tangential force per (|u| u), integrated over the length, kg/m
+        self._tangential = -0.5 * fluid.density * fluid.skin_friction_coefficient * shape.wetted_perimeter * shape.length
 
     def mass_diagonal(self) -> None:
         """Drag has no added mass."""
@@ -63,11 +64,12 @@ class MorisonDrag:
 
     def evaluate(self, flow: RelativeFlow) -> TermOutput:
         """Drag wrench at each segment centre from the relative twist."""
-        u, v, r = flow.twist[:, 0], flow.twist[:, 1], flow.twist[:, 2]
-        normal_velocity = v[:, None] + r[:, None] * self._nodes  # (S, n)
-        load = np.abs(normal_velocity) * normal_velocity  # (S, n)
-        wrench = np.empty_like(flow.twist)
-        wrench[:, 0] = -self._tangential * np.abs(u) * u
-        wrench[:, 1] = -self._normal * np.einsum("sk,sk->s", self._weights, load)
-        wrench[:, 2] = -self._normal * np.einsum("sk,sk->s", self._moment_weights, load)
+        twist = flow.twist
+        normal_velocity = twist[:, 1:2] + twist[:, 2:3] * self._nodes  # (S, n), m/s
+        load = np.abs(normal_velocity)
+        load *= normal_velocity
+        wrench = np.empty_like(twist)
+        u = twist[:, 0]
+        wrench[:, 0] = self._tangential * np.abs(u) * u
+        np.multiply(load @ self._weights, self._normal_factors, out=wrench[:, 1:])
         return TermOutput(wrench, None)

@@ -80,5 +80,7 @@ class LighthillTail:
         return None
 
     def evaluate(self, flow: RelativeFlow) -> TermOutput:
-        """Local tail force from the tail's relative twist."""
+        """Local tail force from the tail's relative twist (None while the tail does not shed)."""
+        if flow.tail_twist[0] <= 0.0:
+            return TermOutput(None, None)
         return TermOutput(None, lighthill_force(self.virtual_mass, flow.tail_twist[:2], self.switch_speed))

@@ -62,39 +62,51 @@ class Hydrodynamics:
         n_seg = self.shape.n_segments
         nv = seg.check(n_seg)
         jac_flat = seg.jacobian.reshape(3 * n_seg, nv)
-        terms = {name: np.zeros(nv) for name in TERM_NAMES}
-        wrench = np.zeros((n_seg, 3))
-        tail_world = np.zeros(2)
         if self._mass_flat is None:
             mass_matrix = np.zeros((nv, nv))
         else:
             mass_matrix = jac_flat.T @ (self._mass_flat[:, None] * jac_flat)
-        if not self.terms:
-            return HydroResult(mass_matrix, np.zeros(nv), wrench, tail_world, terms)
-
-        flow = relative_flow(seg, self._current)
-        names: list[str] = []
-        wrenches: list[NDArray[np.float64]] = []
-        for term in self.terms:  # at most three terms; each is vectorised over segments
-            out = term.evaluate(flow)
-            if out.segment_wrench is not None:
-                names.append(term.name)
-                wrenches.append(out.segment_wrench)
-            if out.tail_force is not None:
-                tail_local = out.tail_force
-                terms[term.name] = terms[term.name] + seg.tail_jacobian[:2].T @ tail_local
-                tail_world = seg.tail_rotation @ tail_local
-                # the same force as a wrench about the last segment's centre (for recording)
-                last_rot = seg.rotation[-1]
-                force_last = last_rot.T @ tail_world
-                arm = last_rot.T @ (seg.tail_position - seg.position[-1])
-                wrench[-1, :2] += force_last
-                wrench[-1, 2] += arm[0] * force_last[1] - arm[1] * force_last[0]
-        if wrenches:
-            stacked = np.stack(wrenches)  # (k, S, 3)
-            wrench += stacked.sum(axis=0)
-            generalised = stacked.reshape(len(wrenches), 3 * n_seg) @ jac_flat  # (k, nv)
-            for name, row in zip(names, generalised):
-                terms[name] = terms[name] + row
-        force = terms["added_mass"] + terms["drag"] + terms["lighthill"]
+        terms: dict[str, NDArray[np.float64]] = {}
+        tail_world = None
+        wrench = None
+        if self.terms:
+            flow = relative_flow(seg, self._current)
+            for term in self.terms:  # at most three terms; each is vectorised over segments
+                out = term.evaluate(flow)
+                if out.segment_wrench is not None:
+                    terms[term.name] = out.segment_wrench.reshape(-1) @ jac_flat
+                    wrench = out.segment_wrench if wrench is None else wrench + out.segment_wrench
+                if out.tail_force is not None:
+                    generalised = out.tail_force @ seg.tail_jacobian[:2]
+                    terms[term.name] = terms[term.name] + generalised if term.name in terms else generalised
+                    tail_world = seg.tail_rotation @ out.tail_force
+        if wrench is None:
+            wrench = np.zeros((n_seg, 3))
+        if tail_world is not None:
+            wrench = self._add_tail_wrench(wrench, seg, tail_world)
+        else:
+            tail_world = np.zeros(2)
+        force = np.zeros(nv)
+        for name in TERM_NAMES:
+            if name in terms:
+                force += terms[name]
+            else:
+                terms[name] = np.zeros(nv)
         return HydroResult(mass_matrix, force, wrench, tail_world, terms)
+
+    @staticmethod
+    def _add_tail_wrench(
+        wrench: NDArray[np.float64], seg: SegmentState, tail_world: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
+        """Add the trailing-edge force, moved to the last segment's centre, to ``wrench`` (in place:
+        term outputs are fresh arrays owned by this call)."""
+        # plain floats: 2-vectors are far cheaper in Python arithmetic than as numpy calls
+        (r00, r01), (r10, r11) = seg.rotation[-1].tolist()
+        fx, fy = tail_world.tolist()
+        dx, dy = (seg.tail_position - seg.position[-1]).tolist()
+        force_x, force_y = r00 * fx + r10 * fy, r01 * fx + r11 * fy  # R^T f
+        arm_x, arm_y = r00 * dx + r10 * dy, r01 * dx + r11 * dy  # R^T d
+        wrench[-1, 0] += force_x
+        wrench[-1, 1] += force_y
+        wrench[-1, 2] += arm_x * force_y - arm_y * force_x
+        return wrench
