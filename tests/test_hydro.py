@@ -316,3 +316,29 @@ def test_switches_turn_terms_off() -> None:
         if name != "added_mass":
             assert not np.any(part.mass_matrix)
     assert not np.any(Hydrodynamics(FluidSpec(added_mass=False), shape).evaluate(seg, 0.0).mass_matrix)
+
+
+def test_fluid_never_adds_energy_to_a_chain_in_still_water() -> None:
+    """All terms on, planar chain, random states and accelerations: the fluid's power on the body
+    plus the rate of change of the added-mass kinetic energy T_A = 1/2 v^T M_H v is <= 0 (this is
+    what makes body + added-mass energy non-increasing in the simulator). dT_A/dt by central
+    difference (h = 1e-6, error ~1e-9 W); slack 1e-7 W."""
+    rng = np.random.default_rng(9)
+    shape = make_shape(4)
+    hydro = Hydrodynamics(FluidSpec(), shape)
+    h = 1e-6
+    dissipated = []
+    for _ in range(30):
+        q, v, a = rng.normal(size=6), rng.normal(size=6), rng.normal(size=6)
+        v[0] += rng.choice([-2.0, 2.0])  # both shedding and non-shedding tails
+
+        def kinetic(t: float) -> float:
+            qt, vt = q + v * t + 0.5 * a * t * t, v + a * t
+            return 0.5 * vt @ hydro.evaluate(planar_chain_state(qt, vt, shape.length), t).mass_matrix @ vt
+
+        result = hydro.evaluate(planar_chain_state(q, v, shape.length), 0.0)
+        power = v @ (-result.mass_matrix @ a + result.force)
+        balance = power + (kinetic(h) - kinetic(-h)) / (2 * h)
+        assert balance <= 1e-7
+        dissipated.append(balance)
+    assert min(dissipated) < -1e-3  # drag does dissipate: the inequality is not trivially 0 <= 0
