@@ -381,6 +381,28 @@ class ModuleStack:
             self.leg_stiffness, self.rest_leg_length[:, None],
         )
 
+    def torque_and_leg_force(
+        self, q: NDArray[np.float64], f: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Lean path of :meth:`torque_and_stiffness` for a simulator's inner loop.
+
+        The same formulas (tau = sum_i F_i n_i/|l_i|, F_i = f_i - k'(|l_i| - |l_i0|)) without the
+        stiffness and the intermediate arrays. q: (N,) rad; f: (N, 2) N. Returns tau (N,) N m
+        and leg forces F (N, 2) N.
+        """
+        c, s = np.cos(q)[:, None], np.sin(q)[:, None]
+        ax = _SIDES * self.r_a[:, None]
+        ay = self.L_c[:, None]
+        rx = c * ax - s * ay
+        ry = s * ax + c * ay
+        bx = _SIDES * self.r_b[:, None]
+        by = (self.L_c - self.l_0)[:, None]
+        lx, ly = rx - bx, ry - by
+        length = np.sqrt(lx * lx + ly * ly)
+        force = f - self.leg_stiffness[:, None] * (length - self.rest_leg_length[:, None])
+        tau = np.sum(force * (bx * ry - by * rx) / length, axis=-1)
+        return tau, force
+
     def spring_energy(self, q: NDArray[np.float64], f: NDArray[np.float64]) -> NDArray[np.float64]:
         """Total leg potential (J) summed over modules, for constant forces f (..., N, 2)."""
         kin = leg_kinematics(q, self.r_a, self.r_b, self.l_0, self.L_c)

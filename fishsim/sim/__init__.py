@@ -1,0 +1,29 @@
+"""The verified fish simulator.
+
+* :mod:`fishsim.sim.dynamics`: :class:`FishDynamics`, the physics behind one small interface
+  (``derivative(t, x) -> xdot``) so that a batched or compiled kernel can replace it.
+* :mod:`fishsim.sim.integrators`: fixed-step RK4 (default) and semi-implicit Euler.
+* :mod:`fishsim.sim.simulator`: :class:`Simulator`, the step loop with divergence checks.
+* :mod:`fishsim.sim.trajectory`: :class:`Trajectory` and streaming to disk.
+"""
+
+from fishsim.sim.dynamics import ConstantCommand, Evaluation, FishDynamics
+from fishsim.sim.errors import SimulationError
+from fishsim.sim.integrators import INTEGRATORS, rk4_step, semi_implicit_euler_step
+from fishsim.sim.simulator import Simulator
+from fishsim.sim.trajectory import SERIES, Trajectory, TrajectoryRecorder, load_trajectory
+
+__all__ = [
+    "ConstantCommand",
+    "Evaluation",
+    "FishDynamics",
+    "INTEGRATORS",
+    "SERIES",
+    "SimulationError",
+    "Simulator",
+    "Trajectory",
+    "TrajectoryRecorder",
+    "load_trajectory",
+    "rk4_step",
+    "semi_implicit_euler_step",
+]

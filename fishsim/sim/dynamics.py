@@ -1,0 +1,422 @@
+"""The fish's equations of motion behind one small interface: state in, derivative out.
+
+State x (flat, float64) = [q (nq), v (nv), actual leg forces (2N, module-major: module j leg i
+at 2 (j-1) + (i-1))]; nq = nv (planar joints only). :meth:`FishDynamics.derivative` returns
+xdot = [v, vdot, d(actual forces)/dt]. A batched or compiled kernel can replace this class as
+long as it offers ``derivative`` and the layout attributes.
+
+Equations of motion (shared interface):
+
+    (M(q) + H.mass_matrix) vdot = tau_modules + tau_drive + H.force - nle(q, v)
+
+* tau_modules: the exact nonlinear RAPRPM torques at the module joints with the ACTUAL leg
+  forces (``ModuleStack.torque_and_stiffness``, one numpy call for all modules), minus the
+  structural damping c_j qdot_j.
+* tau_drive: the drive torque. A :class:`~fishsim.drive.TorqueDrive` or a servo
+  :class:`~fishsim.drive.AngleDrive` adds it on the drive row. An exact
+  :class:`~fishsim.drive.AngleDrive` removes the drive coordinate from the unknowns:
+  vdot_d = theta''(t) is known, the remaining rows are solved with M_od theta'' moved to the
+  right-hand side, and the drive torque is the drive row's residual
+  tau_d = (M_total vdot + nle - tau_modules - H.force)_d.
+* H: ``fishsim.hydro.Hydrodynamics.evaluate`` on the segment kinematics (Pinocchio LOCAL frame
+  Jacobians at the segment centres and the trailing edge; drift Jdot v from forward kinematics
+  with zero acceleration). Added mass enters implicitly through M_total; one linear solve.
+* Leg forces: with an ``ActuatorBank`` the actual forces are ODE states integrated from
+  ``ActuatorBank.derivative(actual, command)``; without one the drivers are ideal and the
+  actual forces equal the command (their state entries are then kept equal to it).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, NamedTuple
+
+import numpy as np
+import pinocchio as pin
+from numpy.typing import ArrayLike, NDArray
+
+from fishsim.body import FishModel, FishSpec, build_model
+from fishsim.drive import AngleDrive, Drive, TorqueDrive
+
+__all__ = ["FishDynamics", "Evaluation", "ConstantCommand"]
+
+_PLANAR_ROWS = np.array([0, 1, 5])  # (v_x, v_y, omega_z) rows of a 6D Pinocchio motion
+
+
+class ConstantCommand:
+    """Constant internal-force command (N, 2) N, for when no schedule is given (ForceSchedule-like)."""
+
+    def __init__(self, forces: NDArray[np.float64]) -> None:
+        self.forces = np.array(forces, dtype=float)
+        self.forces.setflags(write=False)
+
+    def command(self, t: float, drive_frequency: float) -> NDArray[np.float64]:
+        """The constant (N, 2) command, N."""
+        return self.forces
+
+
+class Evaluation(NamedTuple):
+    """Everything one evaluation of the dynamics computes (for recording and diagnostics).
+
+    Shapes: nv generalised velocities, N modules, S = N + 2 bodies.
+    """
+
+    vdot: NDArray[np.float64]            # (nv,) generalised accelerations
+    force_rate: NDArray[np.float64]      # (N, 2) d(actual force)/dt, N/s
+    force_command: NDArray[np.float64]   # (N, 2) commanded internal forces, N
+    force_actual: NDArray[np.float64]    # (N, 2) actual driver forces (the legs' internal forces), N
+    leg_force: NDArray[np.float64]       # (N, 2) spring-law leg forces F_i(q), N
+    module_torque: NDArray[np.float64]   # (N,) RAPRPM torques (without damping), N m
+    stiffness_active: NDArray[np.float64]   # (N,) K_a, N m/rad
+    stiffness_passive: NDArray[np.float64]  # (N,) K_p, N m/rad
+    drive_angle: float                   # rad
+    drive_rate: float                    # rad/s
+    drive_torque: float                  # N m
+    drive_frequency: float               # Hz
+    segment_position: NDArray[np.float64]  # (S, 2) world centres, m
+    tail_position: NDArray[np.float64]     # (2,) world trailing edge, m
+    fluid_wrench: NDArray[np.float64]      # (S, 3) local fluid wrench at centres (zeros when dry)
+    tail_force: NDArray[np.float64]        # (2,) world Lighthill tail force, N
+    kinetic_energy: float                  # 1/2 v^T M v, J
+    added_mass_energy: float               # 1/2 v^T H.mass_matrix v, J
+    spring_energy: float                   # sum of leg potentials for the actual forces held fixed, J
+
+
+class FishDynamics:
+    """xdot = derivative(t, x) for a fish, its fluid, drive and internal-force command.
+
+    Args:
+        fish: the fish (spec or an already built :class:`~fishsim.body.FishModel`).
+        fluid: None (dry), a ``fishsim.hydro.FluidSpec`` or a ready ``Hydrodynamics``.
+        drive: None (drive joint free, no torque), a TorqueDrive or an AngleDrive.
+        forces: the internal-force command: a ForceSchedule (``command(t, f_drive)``), an
+            array broadcastable to (N, 2) in N (constant), or None for the middle of the
+            spec's ``force_range`` on every leg.
+        actuators: a ``fishsim.schedule.ActuatorBank`` (actual forces lag the command), or None
+            for ideal drivers (actual = command).
+
+    Attributes:
+        nq, nv, n_modules, n_state: layout sizes (n_state = nq + nv + 2N).
+        drive_index, module_indices: v indices (also q indices: nq = nv).
+        constrained: True when the drive angle is imposed exactly.
+    """
+
+    def __init__(self, fish: FishSpec | FishModel, fluid: Any = None, drive: Drive | None = None,
+                 forces: Any = None, actuators: Any = None) -> None:
+        self.fish = fish if isinstance(fish, FishModel) else build_model(fish)
+        spec = self.fish.spec
+        self.spec = spec
+        self.model = self.fish.model
+        self.data = self.model.createData()
+        self.nq = int(self.model.nq)
+        self.nv = int(self.model.nv)
+        self.n_modules = spec.n_modules
+        self.n_bodies = spec.n_bodies
+        self.n_state = self.nq + self.nv + 2 * self.n_modules
+        self.stack = spec.module_stack
+        self.damping = spec.damping
+        self.drive_index = self.fish.drive_index
+        self.module_indices = self.fish.module_indices
+        self.root_indices = self.fish.root_indices
+        self.angle_limit = np.asarray(self.stack.angle_limit)
+
+        if drive is not None and not isinstance(drive, (TorqueDrive, AngleDrive)):
+            raise TypeError(f"drive must be None, a TorqueDrive or an AngleDrive, got {type(drive).__name__}")
+        self.drive = drive
+        self.constrained = isinstance(drive, AngleDrive) and drive.is_constraint
+        self._servo = drive.servo if isinstance(drive, AngleDrive) else None
+        others = np.array([i for i in range(self.nv) if i != self.drive_index], dtype=np.intp)
+        self._others = others
+        self._others_block = np.ix_(others, others)
+
+        self.schedule = self._coerce_schedule(forces)
+        self.actuators = actuators
+
+        self.hydro = self._coerce_fluid(fluid)
+        self._frames = [int(f) for f in self.fish.body_frames]
+        self._tail_frame = int(self.fish.trailing_edge_frame)
+        self._all_frames = self._frames + [self._tail_frame]
+        n_frames = len(self._all_frames)
+        self._jac = np.zeros((n_frames, 3, self.nv))
+        self._drift = np.zeros((n_frames, 3))
+        self._pos = np.zeros((n_frames, 2))
+        self._rot = np.zeros((n_frames, 2, 2))
+        self._zero_a = np.zeros(self.nv)
+        self._lower = np.tril_indices(self.nv, -1)
+        # world angle of every body frame = sum of the revolute coordinates above it (planar chain)
+        angle_map = np.zeros((n_frames, self.nq))
+        rotational = ([int(self.root_indices[2])] if self.root_indices.size else []) + [self.drive_index]
+        for k in range(n_frames):
+            chain = rotational[:1] if k == 0 and self.root_indices.size else ([] if k == 0 else rotational)
+            modules_above = list(self.module_indices[:max(min(k - 1, self.n_modules), 0)])
+            angle_map[k, chain + modules_above] = 1.0
+        self._angle_map = angle_map
+        self.last_leg_force = np.zeros((self.n_modules, 2))
+        """(N, 2) spring-law leg forces of the most recent derivative call, N."""
+
+    # ------------------------------------------------------------------ construction helpers
+    def _coerce_schedule(self, forces: Any):
+        n = self.n_modules
+        if forces is None:
+            lo, hi = self.spec.force_range
+            return ConstantCommand(np.full((n, 2), 0.5 * (lo + hi)))
+        if hasattr(forces, "command"):
+            return forces
+        arr = np.asarray(forces, dtype=float)
+        try:
+            arr = np.broadcast_to(arr if arr.ndim != 1 else arr[:, None], (n, 2))
+        except ValueError:
+            raise ValueError(
+                f"forces must be a ForceSchedule or broadcastable to (N, 2) = ({n}, 2) N, got shape {arr.shape}"
+            ) from None
+        if not np.all(np.isfinite(arr)):
+            raise ValueError("forces must be finite (N)")
+        return ConstantCommand(arr)
+
+    def _coerce_fluid(self, fluid: Any):
+        if fluid is None:
+            return None
+        from fishsim.hydro import FluidSpec, Hydrodynamics
+
+        if isinstance(fluid, FluidSpec):
+            if not (fluid.added_mass or fluid.drag or fluid.lighthill):
+                return None  # all terms off: a dry run, skip the kinematics entirely
+            return Hydrodynamics(fluid, self.spec.segment_shape())
+        if isinstance(fluid, Hydrodynamics):
+            return fluid
+        raise TypeError(f"fluid must be None, a FluidSpec or a Hydrodynamics, got {type(fluid).__name__}")
+
+    # ------------------------------------------------------------------ state helpers
+    @property
+    def q_slice(self) -> slice:
+        """Slice of q in the state vector."""
+        return slice(0, self.nq)
+
+    @property
+    def v_slice(self) -> slice:
+        """Slice of v in the state vector."""
+        return slice(self.nq, self.nq + self.nv)
+
+    @property
+    def force_slice(self) -> slice:
+        """Slice of the (flattened (N, 2)) actual leg forces in the state vector."""
+        return slice(self.nq + self.nv, self.n_state)
+
+    def drive_frequency(self, t: float) -> float:
+        """The drive frequency at t, Hz (0 without a drive)."""
+        return 0.0 if self.drive is None else self.drive.frequency_at(t)
+
+    def command(self, t: float) -> NDArray[np.float64]:
+        """(N, 2) commanded internal forces at t, N."""
+        return np.asarray(self.schedule.command(t, self.drive_frequency(t)), dtype=float)
+
+    def initial_state(self, q0: ArrayLike | None = None, v0: ArrayLike | None = None) -> NDArray[np.float64]:
+        """State at t = 0: q0, v0 (default zeros: straight, at rest), forces = the command at 0.
+
+        With an exact angle drive the drive entries are set to the prescribed theta(0), theta'(0).
+        """
+        x = np.zeros(self.n_state)
+        for arr, sl, name in ((q0, self.q_slice, "q0"), (v0, self.v_slice, "v0")):
+            if arr is not None:
+                a = np.asarray(arr, dtype=float)
+                if a.shape != (self.nq,):
+                    raise ValueError(f"{name} must have shape ({self.nq},), got {a.shape}")
+                x[sl] = a
+        command = self.command(0.0)
+        x[self.force_slice] = (command if self.actuators is None else self.actuators.initial_state(command)).ravel()
+        self.apply_constraints(0.0, x)
+        return x
+
+    def apply_constraints(self, t: float, x: NDArray[np.float64]) -> None:
+        """Overwrite (in place) what is prescribed at t: an exact drive's angle and rate, ideal drivers' forces."""
+        if self.constrained:
+            ref = self.drive.reference(t)  # type: ignore[union-attr]
+            x[self.drive_index] = ref.angle
+            x[self.nq + self.drive_index] = ref.rate
+        if self.actuators is None:
+            x[self.force_slice] = self.command(t).ravel()
+
+    # ------------------------------------------------------------------ kinematics for the fluid
+    def _segment_kinematics(self, q: NDArray[np.float64], v: NDArray[np.float64], placements_only: bool = False) -> None:
+        model, data = self.model, self.data
+        if placements_only:
+            pin.framesForwardKinematics(model, data, q)
+        else:
+            pin.forwardKinematics(model, data, q, v, self._zero_a)
+            pin.computeJointJacobians(model, data)
+            pin.updateFramePlacements(model, data)
+        local = pin.LOCAL
+        oMf = data.oMf
+        pos, jac, drift = self._pos, self._jac, self._drift
+        for k, fid in enumerate(self._all_frames):  # Pinocchio calls only; the maths is below
+            pos[k] = oMf[fid].translation[:2]
+            if not placements_only:
+                jac[k] = pin.getFrameJacobian(model, data, fid, local)[_PLANAR_ROWS]
+                drift[k] = pin.getFrameAcceleration(model, data, fid, local).vector[_PLANAR_ROWS]
+        angle = self._angle_map @ q
+        c, s = np.cos(angle), np.sin(angle)
+        rot = self._rot
+        rot[:, 0, 0] = c
+        rot[:, 0, 1] = -s
+        rot[:, 1, 0] = s
+        rot[:, 1, 1] = c
+
+    def segment_state(self, q: NDArray[np.float64], v: NDArray[np.float64]):
+        """The ``fishsim.hydro.SegmentState`` at (q, v) (fresh arrays)."""
+        from fishsim.hydro import SegmentState
+
+        self._segment_kinematics(q, v)
+        return self._make_segment_state(v, copy=True)
+
+    def _make_segment_state(self, v: NDArray[np.float64], copy: bool = False):
+        from fishsim.hydro import SegmentState
+
+        jac, drift, pos, rot = self._jac, self._drift, self._pos, self._rot
+        if copy:
+            jac, drift, pos, rot = jac.copy(), drift.copy(), pos.copy(), rot.copy()
+        twist = jac @ v  # (S + 1, 3)
+        s = self.n_bodies
+        return SegmentState(pos[:s], rot[:s], twist[:s], jac[:s], drift[:s], pos[s], rot[s], twist[s], jac[s])
+
+    # ------------------------------------------------------------------ the physics
+    def _symmetric(self, upper: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Full M from crba's upper triangle (Pinocchio leaves the lower one unset)."""
+        mass = upper.copy()
+        mass[self._lower] = mass.T[self._lower]
+        return mass
+
+    def _physics(self, t: float, x: NDArray[np.float64], full: bool):
+        nq, nv = self.nq, self.nv
+        q = x[:nq]
+        v = x[nq:nq + nv]
+        d = self.drive_index
+        ref = None
+        if self.constrained or self._servo is not None:
+            ref = self.drive.reference(t)  # type: ignore[union-attr]
+        if self.constrained:
+            q = q.copy()
+            v = v.copy()
+            q[d] = ref.angle
+            v[d] = ref.rate
+        command = self.command(t)
+        if self.actuators is None:
+            actual = command
+            force_rate = np.zeros_like(command)
+        else:
+            actual = x[nq + nv:].reshape(self.n_modules, 2)
+            force_rate = self.actuators.derivative(actual, command)
+
+        mi = self.module_indices
+        if full:
+            tau_mod, k_a, k_p, leg_force = self.stack.torque_and_stiffness(q[mi], actual)
+        else:
+            tau_mod, leg_force = self.stack.torque_and_leg_force(q[mi], actual)
+        self.last_leg_force = leg_force
+
+        hydro = None
+        if self.hydro is not None:
+            self._segment_kinematics(q, v)
+            hydro = self.hydro.evaluate(self._make_segment_state(v), t)
+        # rnea/crba after the kinematics: they overwrite data.v / data.a
+        rhs = -pin.nonLinearEffects(self.model, self.data, q, v)
+        mass = self._symmetric(pin.crba(self.model, self.data, q))
+        rhs[mi] += tau_mod - self.damping * v[mi]
+        if hydro is not None:
+            mass_total = mass + hydro.mass_matrix
+            rhs += hydro.force
+        else:
+            mass_total = mass
+
+        drive_torque = 0.0
+        if self.constrained:
+            vdot = np.empty(nv)
+            vdot[d] = ref.acceleration
+            o = self._others
+            vdot[o] = np.linalg.solve(mass_total[self._others_block], rhs[o] - mass_total[o, d] * ref.acceleration)
+            drive_torque = float(mass_total[d] @ vdot - rhs[d])
+        else:
+            if isinstance(self.drive, TorqueDrive):
+                drive_torque = self.drive.torque(t)
+            elif self._servo is not None:
+                drive_torque = self._servo.torque(ref, float(q[d]), float(v[d]))
+            rhs[d] += drive_torque
+            vdot = np.linalg.solve(mass_total, rhs)
+
+        xdot = np.empty(self.n_state)
+        xdot[:nq] = v
+        xdot[nq:nq + nv] = vdot
+        xdot[nq + nv:] = force_rate.ravel()
+        if not full:
+            return xdot
+        if hydro is None:
+            self._segment_kinematics(q, v, placements_only=True)
+            wrench = np.zeros((self.n_bodies, 3))
+            tail_force = np.zeros(2)
+            added = 0.0
+        else:
+            wrench = np.array(hydro.segment_wrench, dtype=float)
+            tail_force = np.array(hydro.tail_force, dtype=float)
+            added = 0.5 * float(v @ hydro.mass_matrix @ v)
+        s = self.n_bodies
+        evaluation = Evaluation(
+            vdot=vdot, force_rate=force_rate, force_command=np.array(command), force_actual=np.array(actual),
+            leg_force=np.array(leg_force), module_torque=tau_mod, stiffness_active=k_a, stiffness_passive=k_p,
+            drive_angle=float(q[d]), drive_rate=float(v[d]), drive_torque=drive_torque,
+            drive_frequency=self.drive_frequency(t),
+            segment_position=self._pos[:s].copy(), tail_position=self._pos[s].copy(),
+            fluid_wrench=wrench, tail_force=tail_force,
+            kinetic_energy=0.5 * float(v @ mass @ v), added_mass_energy=added,
+            spring_energy=float(self.stack.spring_energy(q[mi], actual)),
+        )
+        return xdot, evaluation
+
+    def derivative(self, t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """xdot = [v, vdot, d(actual forces)/dt] at time t (s) and state x (n_state,)."""
+        return self._physics(t, x, full=False)
+
+    def evaluate(self, t: float, x: NDArray[np.float64]) -> Evaluation:
+        """Everything computed at (t, x), including the outputs for recording (slower)."""
+        return self._physics(t, x, full=True)[1]
+
+    def mass_matrix_total(self, t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(nv, nv) M(q) + H.mass_matrix at (t, x) (the drive entries as prescribed)."""
+        x = x.copy()
+        if self.constrained:
+            self.apply_constraints(t, x)
+        q, v = x[:self.nq], x[self.nq:self.nq + self.nv]
+        mass = self._symmetric(pin.crba(self.model, self.data, q))
+        if self.hydro is not None:
+            self._segment_kinematics(q, v)
+            mass = mass + self.hydro.evaluate(self._make_segment_state(v), t).mass_matrix
+        return mass
+
+    def apply_rate_jump(self, t: float, x: NDArray[np.float64]) -> None:
+        """At a frequency switch of an exact angle drive, apply the impulse (in place).
+
+        The drive rate jumps by d = theta'(t+) - theta'(t-); the constraint impulse acts on the
+        drive row only, so the other rows keep M_total v continuous: M_oo dv_o = -M_od d.
+        """
+        if not self.constrained:
+            return
+        jump = self.drive.rate_jump(t)  # type: ignore[union-attr]
+        if jump == 0.0:
+            return
+        mass = self.mass_matrix_total(t, x)
+        o, d = self._others, self.drive_index
+        x[self.nq + o] -= np.linalg.solve(mass[self._others_block], mass[o, d] * jump)
+        x[self.nq + d] += jump
+
+    def state_name(self, index: int) -> tuple[int | None, str]:
+        """(module number or None, quantity name) of a state index, for error messages."""
+        nq, nv = self.nq, self.nv
+        if index >= nq + nv:
+            k = index - nq - nv
+            return k // 2 + 1, f"leg {k % 2 + 1} actual force"
+        kind = "angle" if index < nq else "rate"
+        i = index % nq
+        if i in self.module_indices:
+            return int(np.flatnonzero(self.module_indices == i)[0]) + 1, kind
+        if i == self.drive_index:
+            return None, f"drive {kind}"
+        names = ("x", "y", "yaw")
+        return None, f"base {names[int(np.flatnonzero(self.root_indices == i)[0])]}" + (" rate" if kind == "rate" else "")

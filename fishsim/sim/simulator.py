@@ -1,0 +1,193 @@
+"""The fixed-step simulation loop: integrate, check, record.
+
+Each step: evaluate the derivative at the accepted state (its leg forces feed the preload
+check), take one RK4 (default) or semi-implicit Euler step, re-impose what is prescribed (an
+exact drive's angle and rate, ideal drivers' forces), check the new state (finite, every
+module inside its valid angle range) and record every ``record_every`` steps. A frequency
+switch of the drive that falls inside a step splits the step there, so the switch (and, for an
+exact angle drive, its impulse) happens at the right time.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from fishsim.body import FishModel, FishSpec
+from fishsim.drive import Drive
+from fishsim.sim.dynamics import FishDynamics
+from fishsim.sim.errors import SimulationError
+from fishsim.sim.integrators import INTEGRATORS, IntegratorName
+from fishsim.sim.trajectory import Trajectory, TrajectoryRecorder
+
+__all__ = ["Simulator", "ProgressCallback"]
+
+ProgressCallback = Callable[[float, float], None]
+"""progress(t, t_end), called after every record (s)."""
+
+
+class Simulator:
+    """Fixed-step simulator of a fish.
+
+    Args:
+        fish, fluid, drive, forces, actuators: as :class:`~fishsim.sim.dynamics.FishDynamics`
+            (or pass ``dynamics=`` a ready one, or any object with the same interface).
+        dt: integrator step, s (> 0).
+        integrator: ``"rk4"`` (default) or ``"semi_implicit_euler"``.
+    """
+
+    def __init__(self, fish: FishSpec | FishModel | None = None, fluid: Any = None, drive: Drive | None = None,
+                 forces: Any = None, actuators: Any = None, *, dt: float = 1e-3,
+                 integrator: IntegratorName = "rk4", dynamics: FishDynamics | None = None) -> None:
+        if dynamics is None:
+            if fish is None:
+                raise ValueError("give a fish (FishSpec or FishModel) or a ready dynamics=")
+            dynamics = FishDynamics(fish, fluid=fluid, drive=drive, forces=forces, actuators=actuators)
+        self.dynamics = dynamics
+        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+            raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
+        self.dt = float(dt)
+        if integrator not in INTEGRATORS:
+            raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
+        self.integrator = integrator
+        self._step = INTEGRATORS[integrator]
+
+    # ------------------------------------------------------------------ checks
+    def _check_state(self, t: float, x: NDArray[np.float64]) -> None:
+        dyn = self.dynamics
+        if not np.all(np.isfinite(x)):
+            index = int(np.flatnonzero(~np.isfinite(x))[0])
+            module, quantity = dyn.state_name(index)
+            raise SimulationError(t, module, f"{quantity} (non-finite state)", x[index],
+                                  "the integration diverged; reduce dt or the forcing")
+        angles = x[dyn.module_indices]
+        outside = ~(np.abs(angles) < dyn.angle_limit)
+        if np.any(outside):
+            j = int(np.flatnonzero(outside)[0])
+            raise SimulationError(t, j + 1, "angle", angles[j],
+                                  f"outside the module's valid range |q| < {dyn.angle_limit[j]:.6g} rad")
+
+    def _check_preload(self, t: float, first_loss: NDArray[np.float64]) -> None:
+        lost = self.dynamics.last_leg_force <= 0.0
+        if not np.any(lost):
+            return
+        if self.dynamics.spec.preload_loss_fatal:
+            j, i = (int(k) for k in np.argwhere(lost)[0])
+            raise SimulationError(t, j + 1, f"leg {i + 1} force", self.dynamics.last_leg_force[j, i],
+                                  "the leg lost its preload (F_i <= 0) and the spec makes that fatal")
+        new = lost & np.isnan(first_loss)
+        first_loss[new] = t
+
+    # ------------------------------------------------------------------ recording
+    def _record(self, t: float, x: NDArray[np.float64]) -> dict[str, object]:
+        dyn = self.dynamics
+        ev = dyn.evaluate(t, x)
+        q = x[dyn.q_slice].copy()
+        v = x[dyn.v_slice].copy()
+        if dyn.root_indices.size:
+            pose = q[dyn.root_indices]
+            vel = v[dyn.root_indices]
+            c, s = math.cos(pose[2]), math.sin(pose[2])
+            vel_head = np.array([c * vel[0] + s * vel[1], -s * vel[0] + c * vel[1], vel[2]])
+        else:
+            pose = vel = vel_head = np.zeros(3)
+        mi = dyn.module_indices
+        return {
+            "t": t, "q": q, "v": v,
+            "base_pose": pose, "base_velocity_world": vel, "base_velocity_head": vel_head,
+            "joint_angle": q[mi], "joint_rate": v[mi],
+            "drive_angle": ev.drive_angle, "drive_rate": ev.drive_rate, "drive_torque": ev.drive_torque,
+            "drive_power": ev.drive_torque * ev.drive_rate, "drive_frequency": ev.drive_frequency,
+            "force_command": ev.force_command, "force_actual": ev.force_actual, "leg_force": ev.leg_force,
+            "preload_lost": ev.leg_force <= 0.0, "module_torque": ev.module_torque,
+            "stiffness": ev.stiffness_active + ev.stiffness_passive,
+            "stiffness_active": ev.stiffness_active, "stiffness_passive": ev.stiffness_passive,
+            "fluid_wrench": ev.fluid_wrench, "tail_force": ev.tail_force,
+            "segment_position": ev.segment_position, "head_position": ev.segment_position[0],
+            "tail_position": ev.tail_position,
+            "kinetic_energy": ev.kinetic_energy, "added_mass_energy": ev.added_mass_energy,
+            "spring_energy": ev.spring_energy,
+        }
+
+    # ------------------------------------------------------------------ the loop
+    def run(self, duration: float, *, x0: ArrayLike | None = None, q0: ArrayLike | None = None,
+            v0: ArrayLike | None = None, record_every: int = 1, progress: ProgressCallback | None = None,
+            stream_to: str | Path | None = None, chunk_size: int = 10_000) -> Trajectory | Path:
+        """Simulate ``duration`` seconds from t = 0.
+
+        Args:
+            duration: simulated time, s (> 0); rounded to a whole number of steps.
+            x0: full initial state (n_state,), or build it from q0, v0 (default straight, at rest)
+                via ``FishDynamics.initial_state``.
+            record_every: record every k-th step (k >= 1); t = 0 and the final step are recorded.
+            progress: called as progress(t, t_end) after every record.
+            stream_to: a directory (empty or new) to write the records to in npz chunks of
+                ``chunk_size``; the run then returns that path (load it with
+                :func:`fishsim.sim.load_trajectory`).
+
+        Returns:
+            The :class:`Trajectory` (or the stream directory's Path).
+
+        Raises:
+            SimulationError: non-finite state, a module outside its valid angle range, or (if the
+                spec says so) a leg that lost its preload; names the time, module and quantity.
+        """
+        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+            raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
+        if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
+            raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
+        dyn = self.dynamics
+        if x0 is None:
+            x = dyn.initial_state(q0, v0)
+        else:
+            x = np.array(x0, dtype=float)
+            if x.shape != (dyn.n_state,):
+                raise ValueError(f"x0 must have shape ({dyn.n_state},), got {x.shape}")
+            dyn.apply_constraints(0.0, x)
+        dt = self.dt
+        n_steps = max(int(round(duration / dt)), 1)
+        t_end = n_steps * dt
+        switches = [s for s in (dyn.drive.profile.breakpoints if dyn.drive is not None else ()) if 0.0 < s < t_end]
+        first_loss = np.full((dyn.n_modules, 2), np.nan)
+        recorder = TrajectoryRecorder(stream_to, chunk_size)
+        step, nq, f = self._step, dyn.nq, dyn.derivative
+
+        self._check_state(0.0, x)
+        t = 0.0
+        for k in range(n_steps):
+            t_next = (k + 1) * dt
+            k1 = f(t, x)
+            self._check_preload(t, first_loss)
+            if k % record_every == 0:
+                recorder.append(self._record(t, x))
+                if progress is not None:
+                    progress(t, t_end)
+            if switches and switches[0] < t_next - 1e-9 * dt:
+                # split the step at each frequency switch inside it
+                while switches and switches[0] < t_next - 1e-9 * dt:
+                    t_s = switches.pop(0)
+                    if t_s > t + 1e-9 * dt:
+                        # end just before the switch so every stage sees the old frequency
+                        x = step(f, t, x, math.nextafter(t_s, -math.inf) - t, nq, k1=k1)
+                        dyn.apply_constraints(t_s, x)
+                    t = t_s
+                    dyn.apply_rate_jump(t, x)
+                    k1 = None
+                x = step(f, t, x, t_next - t, nq, k1=k1)
+            else:
+                x = step(f, t, x, dt, nq, k1=k1)
+            t = t_next
+            dyn.apply_constraints(t, x)
+            self._check_state(t, x)
+        f(t, x)
+        self._check_preload(t, first_loss)
+        recorder.append(self._record(t, x))
+        if progress is not None:
+            progress(t, t_end)
+        return recorder.finish(dt=dt, record_every=int(record_every), integrator=self.integrator,
+                               preload_first_loss=first_loss)
