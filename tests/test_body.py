@@ -210,3 +210,13 @@ def test_spec_is_frozen() -> None:
     spec = default_fish(1)
     with pytest.raises(dataclasses.FrozenInstanceError):
         spec.root = "clamped"  # type: ignore[misc]
+
+
+def test_segment_shape_for_the_fluid() -> None:
+    """The hydro SegmentShape holds S = N + 2 bodies (head, segment 0..N) and the fin."""
+    spec = default_fish(3)
+    shape = spec.segment_shape()
+    assert shape.n_segments == 5
+    np.testing.assert_array_equal(shape.length, spec.body_lengths)
+    np.testing.assert_array_equal(shape.depth, spec.body_depths)
+    assert (shape.fin_span, shape.fin_chord) == (spec.fin.span, spec.fin.chord)

@@ -80,8 +80,9 @@ def _run_mujoco(fm: FishModel, forces: np.ndarray, q0: np.ndarray, dt: float, n_
 def test_free_oscillation_matches_mujoco(root: str) -> None:
     """5 s of free oscillation of the dry 3-module fish (drive joint free, no torque) from a
     non-zero bend, constant internal forces 30 N, both engines RK4 at dt = 1 ms: every joint
-    (and the free base) agrees to 1e-7 rad (m). Same ODE and same integrator, so the
-    difference is round-off and the engines' different algorithms (measured: about 1e-10)."""
+    (and the free base) agrees to 1e-9 rad (m). Same ODE and same integrator, so the
+    difference is round-off between the engines' different algorithms (measured 1.5e-12 free,
+    3e-13 clamped, on joint motions of 0.4 rad and a base yaw drift of 2.9 rad)."""
     spec = default_fish(3, root)
     fm = build_model(spec)
     forces = np.full((3, 2), 30.0)
@@ -92,4 +93,4 @@ def test_free_oscillation_matches_mujoco(root: str) -> None:
     tr = Simulator(fm, forces=forces, dt=dt).run(duration, q0=q0)
     mj = _run_mujoco(fm, forces, q0, dt, len(tr.t) - 1)
     assert np.max(np.abs(tr.q)) > 0.1  # it really moved
-    np.testing.assert_allclose(tr.q, mj, atol=1e-7, rtol=0)
+    np.testing.assert_allclose(tr.q, mj, atol=1e-9, rtol=0)

@@ -34,8 +34,9 @@ def semi_implicit_euler_step(f: Derivative, t: float, x: NDArray[np.float64], h:
                              k1: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
     """Symplectic (semi-implicit) Euler: v+ = v + h vdot(q, v); q+ = q + h v+; forces explicit.
 
-    One derivative evaluation per step; first order, but bounded energy error for the
-    conservative part. Requires nq = nv (true for the fish: planar joints only).
+    One derivative evaluation per step, first order. In (q, v) with a configuration-dependent
+    mass matrix it is not a symplectic map, so energy is not bounded; it is the cheap option
+    for smooth, damped (wet) runs. Requires nq = nv (true for the fish: planar joints only).
     """
     if k1 is None:
         k1 = f(t, x)
