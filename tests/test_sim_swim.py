@@ -1,0 +1,27 @@
+"""Free-swimming sanity of the default fish with the full hydrodynamics."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from fishsim.body import build_model, default_fish
+from fishsim.drive import AngleDrive
+from fishsim.hydro import FluidSpec
+from fishsim.sim import Simulator
+
+
+def test_default_fish_swims_forward_near_its_first_mode() -> None:
+    """Default N = 4 fish, free head, still water with every term on, 55 N on every leg, exact
+    angle drive 0.3 sin(2 pi 2.1 t) (2.1 Hz: the linear first wet mode with the drive held is
+    1.7-2.6 Hz over the force range, see fishsim.body.default_fish), from rest, RK4 dt = 2 ms,
+    8 s. It swims forward: the mean forward (head-frame) speed over 6-8 s exceeds 0.2 m/s
+    (seen: 0.58 m/s, 0.7 body lengths/s) and the 4-6 s and 6-8 s means agree within 15 %
+    (a periodic mean speed is reached)."""
+    fm = build_model(default_fish(4, "free"))
+    tr = Simulator(fm, fluid=FluidSpec(), drive=AngleDrive(0.3, 2.1), forces=55.0, dt=2e-3).run(8.0, record_every=5)
+    u = tr.base_velocity_head[:, 0]
+    late = u[tr.t > 6.0].mean()
+    middle = u[(tr.t > 4.0) & (tr.t <= 6.0)].mean()
+    assert late > 0.2
+    assert abs(late - middle) < 0.15 * late
+    assert np.ptp(tr.joint_angle[tr.t > 6.0, -1]) > 0.02  # the tail module really bends (seen 0.086 rad)
