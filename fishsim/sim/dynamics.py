@@ -34,6 +34,7 @@ from typing import Any, NamedTuple
 import numpy as np
 import pinocchio as pin
 from numpy.typing import ArrayLike, NDArray
+from scipy.linalg.lapack import dposv
 
 from fishsim.body import FishModel, FishSpec, build_model
 from fishsim.drive import AngleDrive, Drive, TorqueDrive
@@ -41,6 +42,15 @@ from fishsim.drive import AngleDrive, Drive, TorqueDrive
 __all__ = ["FishDynamics", "Evaluation", "ConstantCommand"]
 
 _PLANAR_ROWS = np.array([0, 1, 5])  # (v_x, v_y, omega_z) rows of a 6D Pinocchio motion
+
+
+def _solve_spd(mass: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Solve mass @ x = rhs by LAPACK Cholesky (dposv: far less call overhead than
+    np.linalg.solve at n ~ 10); falls back to LU if mass is not positive definite."""
+    _, x, info = dposv(mass, rhs)
+    if info != 0:
+        return np.linalg.solve(mass, rhs)
+    return x
 
 
 class ConstantCommand:
@@ -176,8 +186,9 @@ class FishDynamics:
     def _coerce_fluid(self, fluid: Any):
         if fluid is None:
             return None
-        from fishsim.hydro import FluidSpec, Hydrodynamics
+        from fishsim.hydro import FluidSpec, Hydrodynamics, SegmentState
 
+        self._segment_state_type = SegmentState
         if isinstance(fluid, FluidSpec):
             if not (fluid.added_mass or fluid.drag or fluid.lighthill):
                 return None  # all terms off: a dry run, skip the kinematics entirely
@@ -265,12 +276,12 @@ class FishDynamics:
         """The ``fishsim.hydro.SegmentState`` at (q, v) (fresh arrays)."""
         from fishsim.hydro import SegmentState
 
+        self._segment_state_type = SegmentState
         self._segment_kinematics(q, v)
         return self._make_segment_state(v, copy=True)
 
     def _make_segment_state(self, v: NDArray[np.float64], copy: bool = False):
-        from fishsim.hydro import SegmentState
-
+        SegmentState = self._segment_state_type
         jac, drift, pos, rot = self._jac, self._drift, self._pos, self._rot
         if copy:
             jac, drift, pos, rot = jac.copy(), drift.copy(), pos.copy(), rot.copy()
@@ -332,7 +343,7 @@ class FishDynamics:
             vdot = np.empty(nv)
             vdot[d] = ref.acceleration
             o = self._others
-            vdot[o] = np.linalg.solve(mass_total[self._others_block], rhs[o] - mass_total[o, d] * ref.acceleration)
+            vdot[o] = _solve_spd(mass_total[self._others_block], rhs[o] - mass_total[o, d] * ref.acceleration)
             drive_torque = float(mass_total[d] @ vdot - rhs[d])
         else:
             if isinstance(self.drive, TorqueDrive):
@@ -340,7 +351,7 @@ class FishDynamics:
             elif self._servo is not None:
                 drive_torque = self._servo.torque(ref, float(q[d]), float(v[d]))
             rhs[d] += drive_torque
-            vdot = np.linalg.solve(mass_total, rhs)
+            vdot = _solve_spd(mass_total, rhs)
 
         xdot = np.empty(self.n_state)
         xdot[:nq] = v
