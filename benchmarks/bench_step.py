@@ -1,0 +1,256 @@
+"""Speed of the fishsim step against MuJoCo (the same fish) and Gymnasium's Swimmer-v5, in one run.
+
+    /work/venv/bin/python benchmarks/bench_step.py            # ~1-2 min on 2 cores
+    /work/venv/bin/python benchmarks/bench_step.py --quick    # ~15 s
+
+Cases (simulated seconds per wall-clock second, median and min-max over repeats):
+
+1. fishsim: ``default_fish(N)`` (free root) in still water with every hydrodynamic term on
+   (``FluidSpec()``: added mass, drag, Lighthill), an exact ``AngleDrive`` at the first wet mode
+   (head free, drive held) for the mid-range internal forces, RK4 at ``--dt`` (default: the
+   Simulator's own default). ``Simulator.run`` recording every step (the default) and every 10th.
+2. MuJoCo, the same fish from :func:`fishsim.mjcf.fish_mjcf` with MuJoCo's ellipsoid fluid model,
+   RK4, same dt, the drive as a position servo whose ctrl Python sets to the reference each step:
+   (a) RAPRPM torques from ``ModuleStack`` in ``mjcb_passive`` (at every RK4 stage);
+   (b) linear joint springs K(0) instead (no callback; Python still sets ctrl each step);
+   (c) as (b) through ``mujoco.rollout`` (no Python per step at all: MuJoCo's own speed).
+3. Gymnasium Swimmer-v5 (dt = 0.04 s per env step), fixed random actions.
+
+Step costs: one ``FishDynamics.derivative`` and one ``rk4_step`` in µs, as multiples of Pinocchio's
+bare ``crba`` + ``np.linalg.solve`` on the same model (also shown: crba + LAPACK dposv, and aba).
+
+Needs the optional packages ``mujoco`` and ``gymnasium[mujoco]`` (imageio for Swimmer-v5).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+import timeit
+from collections.abc import Callable
+
+import numpy as np
+
+from fishsim.body import build_model, default_fish
+from fishsim.drive import AngleDrive
+from fishsim.hydro import FluidSpec
+from fishsim.modes import ModalAnalysis
+from fishsim.sim import Simulator
+from fishsim.sim.integrators import rk4_step
+
+DRIVE_AMPLITUDE = 0.2  # rad, drive-joint angle amplitude
+SERVO_GAINS = (20.0, 0.2)  # MuJoCo drive servo (kp N m/rad, kv N m s/rad), stiff enough to track
+
+
+def _repeat(fn: Callable[[], float], repeats: int, warmup: int = 1) -> list[float]:
+    """Run fn (which returns a rate) warmup + repeats times; the repeats' rates."""
+    for _ in range(warmup):
+        fn()
+    return [fn() for _ in range(repeats)]
+
+
+def _timed(fn: Callable[[], object]) -> float:
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def _micro(fn: Callable[[], object], number: int, repeats: int) -> list[float]:
+    """µs per call of fn, one value per repeat."""
+    fn()
+    return [t / number * 1e6 for t in timeit.repeat(fn, number=number, repeat=repeats)]
+
+
+def _fmt(values: list[float], unit: str = "") -> str:
+    med = statistics.median(values)
+    return f"{med:10.3g}{unit} [{min(values):.3g}..{max(values):.3g}]"
+
+
+class FishCase:
+    """One default fish: its spec, forces, drive frequency, Simulator."""
+
+    def __init__(self, n_modules: int, dt: float | None) -> None:
+        self.spec = default_fish(n_modules)
+        lo, hi = self.spec.force_range
+        self.forces = np.full((n_modules, 2), 0.5 * (lo + hi))
+        self.frequency = ModalAnalysis(self.spec, head="free", drive="held").first_frequency(self.forces)
+        self.drive = AngleDrive(DRIVE_AMPLITUDE, self.frequency)
+        kwargs = {} if dt is None else {"dt": dt}
+        self.sim = Simulator(self.spec, fluid=FluidSpec(), drive=self.drive, forces=self.forces, **kwargs)
+        self.dt = self.sim.dt
+        self.fm = self.sim.dynamics.fish
+
+
+def bench_fishsim(case: FishCase, duration: float, repeats: int, record_every: int) -> list[float]:
+    return _repeat(lambda: duration / _timed(lambda: case.sim.run(duration, record_every=record_every)), repeats)
+
+
+def bench_step_costs(case: FishCase, number: int, repeats: int) -> dict[str, list[float]]:
+    """µs per derivative, per RK4 step and Pinocchio's bare calls, at a state from a short run."""
+    import pinocchio as pin
+    from scipy.linalg.lapack import dposv
+
+    dyn = case.sim.dynamics
+    tr = case.sim.run(0.2, record_every=1000)
+    x = np.concatenate([tr.q[-1], tr.v[-1], np.ravel(case.forces)])
+    t = float(tr.t[-1])
+    f, dt, nq = dyn.derivative, case.dt, dyn.nq
+    model, data = case.fm.model, case.fm.model.createData()
+    q, v = x[:nq], x[nq:2 * nq]
+    zero = np.zeros(model.nv)
+    mass = pin.crba(model, data, q)
+    mass = np.triu(mass) + np.triu(mass, 1).T
+    rhs = np.ones(model.nv)
+
+    def crba_solve() -> np.ndarray:
+        pin.crba(model, data, q)
+        return np.linalg.solve(mass, rhs)  # the full matrix (crba fills the upper triangle only)
+
+    def crba_dposv() -> np.ndarray:
+        pin.crba(model, data, q)
+        return dposv(mass, rhs)[1]
+
+    return {
+        "derivative": _micro(lambda: f(t, x), number, repeats),
+        "rk4_step": _micro(lambda: rk4_step(f, t, x, dt, nq), max(number // 4, 1), repeats),
+        "crba+np.linalg.solve": _micro(crba_solve, 10 * number, repeats),
+        "crba+dposv": _micro(crba_dposv, 10 * number, repeats),
+        "aba": _micro(lambda: pin.aba(model, data, q, v, zero), 10 * number, repeats),
+    }
+
+
+def bench_mujoco(case: FishCase, duration: float, repeats: int) -> dict[str, list[float]]:
+    import mujoco
+    import mujoco.rollout
+
+    from fishsim.mjcf import fish_mjcf, module_passive_callback
+
+    fm, dt = case.fm, case.dt
+    n_steps = max(int(round(duration / dt)), 1)
+    times = np.arange(1, n_steps + 1) * dt
+    reference = np.array([case.drive.reference(t).angle for t in times])
+    stack = case.spec.module_stack
+    _, k_a, k_p, _ = stack.torque_and_stiffness(np.zeros(case.spec.n_modules), case.forces)
+    results: dict[str, list[float]] = {}
+
+    def loop(model: mujoco.MjModel, callback) -> float:
+        data = mujoco.MjData(model)
+        drive_ctrl = data.ctrl
+        step = mujoco.mj_step
+        mujoco.set_mjcb_passive(callback)
+        try:
+            t0 = time.perf_counter()
+            for k in range(n_steps):
+                drive_ctrl[0] = reference[k]
+                step(model, data)
+            wall = time.perf_counter() - t0
+        finally:
+            mujoco.set_mjcb_passive(None)
+        if not np.all(np.isfinite(data.qpos)):
+            raise RuntimeError("MuJoCo fish diverged")
+        return n_steps * dt / wall
+
+    exact = mujoco.MjModel.from_xml_string(fish_mjcf(fm, dt, fluid=True, drive_servo=SERVO_GAINS))
+    callback = module_passive_callback(fm, case.forces)
+    results["mujoco fish, RAPRPM torques in mjcb_passive"] = _repeat(lambda: loop(exact, callback), repeats)
+    linear = mujoco.MjModel.from_xml_string(
+        fish_mjcf(fm, dt, fluid=True, drive_servo=SERVO_GAINS, linear_stiffness=k_a + k_p))
+    results["mujoco fish, linear springs, Python loop"] = _repeat(lambda: loop(linear, None), repeats)
+
+    data = mujoco.MjData(linear)
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(linear, spec))
+    mujoco.mj_getState(linear, data, state0, spec)
+    control = reference[:, None].copy()
+
+    def rollout() -> float:
+        wall = _timed(lambda: mujoco.rollout.rollout(linear, data, state0, control))
+        return n_steps * dt / wall
+
+    results["mujoco fish, linear springs, mujoco.rollout"] = _repeat(rollout, repeats)
+    return results
+
+
+def bench_swimmer(n_steps: int, repeats: int) -> tuple[list[float], float]:
+    """(env steps per wall s per repeat, env dt s)."""
+    import gymnasium
+
+    env = gymnasium.make("Swimmer-v5")
+    env.reset(seed=0)
+    actions = np.random.default_rng(0).uniform(-1, 1, (n_steps, *env.action_space.shape))
+
+    def run() -> float:
+        env.reset(seed=0)
+        step = env.step
+        t0 = time.perf_counter()
+        for a in actions:
+            step(a)
+        return n_steps / (time.perf_counter() - t0)
+
+    rates = _repeat(run, repeats)
+    dt = float(env.unwrapped.dt)
+    env.close()
+    return rates, dt
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="short run (~15 s)")
+    parser.add_argument("--modules", type=int, nargs="+", default=[4, 8], help="N values (default 4 8)")
+    parser.add_argument("--dt", type=float, default=None, help="time step, s (default: Simulator's)")
+    parser.add_argument("--repeats", type=int, default=None, help="timed repeats per case (default 5, quick 3)")
+    parser.add_argument("--skip-peers", action="store_true", help="fishsim only (no MuJoCo / Gymnasium)")
+    args = parser.parse_args(argv)
+    repeats = args.repeats or (3 if args.quick else 5)
+    duration = 0.25 if args.quick else 1.0  # simulated s per fishsim repeat
+    mj_duration = 1.0 if args.quick else 4.0
+    micro_number = 100 if args.quick else 400
+    swimmer_steps = 500 if args.quick else 2000
+
+    import pinocchio
+
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
+          f"python {sys.version.split()[0]}, numpy {np.__version__}, pinocchio {pinocchio.__version__}")
+    print(f"median [min..max] over {repeats} repeats after a warm-up; {'quick' if args.quick else 'full'} run\n")
+    started = time.perf_counter()
+    swimmer_rate = None
+    if not args.skip_peers:
+        rates, swimmer_dt = bench_swimmer(swimmer_steps, repeats)
+        swimmer_rate = [r * swimmer_dt for r in rates]
+        print(f"Swimmer-v5 (dt {swimmer_dt} s): env steps/s {_fmt(rates)}, sim s / wall s {_fmt(swimmer_rate)}\n")
+
+    for n in args.modules:
+        case = FishCase(n, args.dt)
+        print(f"N = {n}: nv = {case.fm.model.nv}, dt = {case.dt} s, RK4, drive {DRIVE_AMPLITUDE} rad at "
+              f"{case.frequency:.3f} Hz (first wet mode, head free), forces {case.forces[0, 0]:g} N")
+        rows: dict[str, list[float]] = {
+            "fishsim, record every step": bench_fishsim(case, duration, repeats, 1),
+            "fishsim, record every 10th": bench_fishsim(case, duration, repeats, 10),
+        }
+        if not args.skip_peers:
+            rows.update(bench_mujoco(case, mj_duration, repeats))
+        print(f"  {'sim s / wall s':48s} {'median':>10s} [min..max]")
+        for name, values in rows.items():
+            print(f"  {name:48s} {_fmt(values)}")
+        fish = statistics.median(rows["fishsim, record every 10th"])
+        if not args.skip_peers:
+            mj = statistics.median(rows["mujoco fish, RAPRPM torques in mjcb_passive"])
+            print(f"  ratio fishsim (every 10th) / MuJoCo fish (callback): {fish / mj:.3g}")
+            print(f"  ratio fishsim (every 10th) / Swimmer-v5: {fish / statistics.median(swimmer_rate):.3g}")
+        costs = bench_step_costs(case, micro_number, repeats)
+        bare = statistics.median(costs["crba+np.linalg.solve"])
+        print(f"  {'cost per call, µs':48s} {'median':>10s} [min..max]   x bare crba+solve")
+        for name, values in costs.items():
+            print(f"  {name:48s} {_fmt(values)}   {statistics.median(values) / bare:8.2f}")
+        steps_per_s = fish / case.dt
+        print(f"  Simulator.run per step (every 10th): {1e6 / steps_per_s:.1f} µs\n")
+    print(f"total benchmark time {time.perf_counter() - started:.1f} s")
+
+
+if __name__ == "__main__":
+    main()
