@@ -62,7 +62,6 @@ def random_state(rng: np.random.Generator, n_seg: int, nv: int) -> SegmentState:
         ({"normal_drag_coefficient": -1.0}, "normal_drag_coefficient must be >= 0"),
         ({"skin_friction_coefficient": -0.01}, "skin_friction_coefficient must be >= 0"),
         ({"lighthill_beta": -1.0}, "lighthill_beta must be >= 0"),
-        ({"lighthill_switch_speed": -0.1}, "lighthill_switch_speed must be >= 0"),
         ({"gauss_points": 0}, "gauss_points must be >= 1"),
         ({"gauss_points": 2.5}, "gauss_points must be an integer"),
         ({"gauss_points": True}, "gauss_points must be an integer"),
@@ -258,28 +257,27 @@ def reference_loop(fluid: FluidSpec, shape: SegmentShape, seg: SegmentState) -> 
     if fluid.lighthill:
         rel = seg.tail_twist[:2] - seg.tail_rotation.T @ current
         u, w = rel
-        if u > 0:
-            m_l = fluid.lighthill_beta * rho * np.pi * shape.fin_span**2 / 4
-            ramp = 1.0 if fluid.lighthill_switch_speed == 0 else min(1.0, u / fluid.lighthill_switch_speed)
-            force = ramp * m_l * np.array([0.5 * w * w, -u * w])
-            terms["lighthill"] += seg.tail_jacobian[:2].T @ force
-            tail_world = seg.tail_rotation @ force
+        m_l = fluid.lighthill_beta * rho * np.pi * shape.fin_span**2 / 4
+        force = m_l * np.array([0.5 * w * w, -(u if u > 0 else 0.0) * w])
+        terms["lighthill"] += seg.tail_jacobian[:2].T @ force
+        tail_world = seg.tail_rotation @ force
     return mass, terms, tail_world
 
 
-@pytest.mark.parametrize("switch_speed", [0.0, 5.0])
+@pytest.mark.parametrize("shedding", [True, False])
 @pytest.mark.parametrize("gauss_points", [1, 5, 8])
-def test_vectorised_aggregator_equals_reference_loop(gauss_points: int, switch_speed: float) -> None:
+def test_vectorised_aggregator_equals_reference_loop(gauss_points: int, shedding: bool) -> None:
     """Random states (and a planar chain) with a current: every output equals the loop to
     1e-12 absolute (values are O(1-10), so this is rounding level)."""
     rng = np.random.default_rng(gauss_points)
     shape = make_shape(5)
-    fluid = FluidSpec(current=(0.3, -0.2), gauss_points=gauss_points, lighthill_switch_speed=switch_speed)
+    fluid = FluidSpec(current=(0.3, -0.2), gauss_points=gauss_points)
     hydro = Hydrodynamics(fluid, shape)
     states = [random_state(rng, 5, 9) for _ in range(20)]
     states.append(planar_chain_state(rng.normal(size=7), rng.normal(size=7), shape.length))
     for seg in states:
-        seg = seg._replace(tail_twist=seg.tail_twist + np.array([1.0, 0.0, 0.0]))  # mostly shedding
+        # mostly shedding (u > 0) or mostly not (u < 0): both branches of the tail force
+        seg = seg._replace(tail_twist=seg.tail_twist + np.array([1.0 if shedding else -1.0, 0.0, 0.0]))
         result = hydro.evaluate(seg, 0.0)
         mass, terms, tail_world = reference_loop(fluid, shape, seg)
         np.testing.assert_allclose(result.mass_matrix, mass, rtol=0, atol=1e-12)

@@ -1,4 +1,4 @@
-"""Lighthill's trailing-edge force: the 1960 small-amplitude thrust, the shedding switch and
+"""Lighthill's trailing-edge force: the 1960 small-amplitude thrust, the shedding condition and
 energy, and its mapping to generalised forces."""
 
 from __future__ import annotations
@@ -86,24 +86,26 @@ def test_lighthill_1960_is_the_small_amplitude_limit() -> None:
     assert errors[0] / errors[1] == pytest.approx(4.0, rel=0.05)
 
 
-def test_force_formula_and_shedding_switch() -> None:
-    """F = m sigma(u) (1/2 w^2, -u w) in the tail frame; zero when u <= 0 (no shedding from the
-    trailing edge); linear ramp with a switch speed. Rounding tolerance 1e-14."""
+def test_force_formula_and_shedding_condition() -> None:
+    """F = m (1/2 w^2, -max(u, 0) w) in the tail frame: Lighthill's force while the wake sheds
+    (u > 0); for u <= 0 only the pressure term 1/2 m w^2 t; continuous at u = 0. Rounding 1e-14."""
     np.testing.assert_allclose(lighthill_force(2.0, np.array([0.5, 0.3])), [0.09, -0.3], atol=1e-14)
-    np.testing.assert_array_equal(lighthill_force(2.0, np.array([-0.5, 0.3])), [0.0, 0.0])
-    np.testing.assert_array_equal(lighthill_force(2.0, np.array([0.0, 0.3])), [0.0, 0.0])
-    np.testing.assert_allclose(lighthill_force(2.0, np.array([0.5, 0.3]), switch_speed=1.0), [0.045, -0.15], atol=1e-14)
-    np.testing.assert_allclose(lighthill_force(2.0, np.array([1.5, 0.3]), switch_speed=1.0), [0.09, -0.9], atol=1e-14)
+    np.testing.assert_allclose(lighthill_force(2.0, np.array([-0.5, 0.3])), [0.09, 0.0], atol=1e-14)
+    np.testing.assert_allclose(lighthill_force(2.0, np.array([0.0, 0.3])), [0.09, 0.0], atol=1e-14)
+    eps = 1e-9
+    np.testing.assert_allclose(
+        lighthill_force(2.0, np.array([eps, 0.3])), lighthill_force(2.0, np.array([-eps, 0.3])), atol=1e-9
+    )
 
 
-@pytest.mark.parametrize("switch_speed", [0.0, 0.3])
-def test_tail_term_never_adds_energy(switch_speed: float) -> None:
-    """Random tail states in a current: power of the tail force relative to the fluid,
-    F . v_rel = -1/2 m sigma u w^2 <= 0, and in still water the generalised power v . Q <= 0
-    (exact inequalities; 1e-14 slack)."""
+def test_tail_term_never_adds_energy() -> None:
+    """Random tail states in a current, half of them not shedding (u < 0): the power of the tail
+    force relative to the fluid is -1/2 m u w^2 (u > 0) or 1/2 m u w^2 (u <= 0), never positive,
+    and in still water the generalised power v . Q <= 0 (exact inequalities; 1e-14 slack)."""
     rng = np.random.default_rng(31)
+    n_backward = 0
     for current in ((0.0, 0.0), (-0.4, 0.2)):
-        hydro = Hydrodynamics(FluidSpec.dry(lighthill=True, current=current, lighthill_switch_speed=switch_speed), SHAPE_1)
+        hydro = Hydrodynamics(FluidSpec.dry(lighthill=True, current=current), SHAPE_1)
         for _ in range(300):
             heading = rng.uniform(-np.pi, np.pi)
             jac = rng.normal(size=(3, 4))
@@ -114,9 +116,11 @@ def test_tail_term_never_adds_energy(switch_speed: float) -> None:
             )
             result = hydro.evaluate(seg, 0.0)
             v_rel = rot(heading) @ seg.tail_twist[:2] - np.array(current)
+            n_backward += (rot(heading).T @ v_rel)[0] < 0
             assert result.tail_force @ v_rel <= 1e-14
             if current == (0.0, 0.0):
                 assert v @ result.force <= 1e-14
+    assert n_backward > 100  # the non-shedding branch was exercised
 
 
 def test_generalised_force_uses_tail_jacobian() -> None:

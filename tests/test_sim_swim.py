@@ -25,3 +25,20 @@ def test_default_fish_swims_forward_near_its_first_mode() -> None:
     assert late > 0.2
     assert abs(late - middle) < 0.15 * late
     assert np.ptp(tr.joint_angle[tr.t > 6.0, -1]) > 0.02  # the tail module really bends (seen 0.086 rad)
+
+
+def test_default_fish_swims_forward_off_resonance() -> None:
+    """Below its first mode (1.0 Hz) the default fish still swims forward from rest, at St in the
+    biological 0.2-0.4 range (seen: 0.13 m/s, St 0.27). Regression for the trailing-edge model:
+    switching Lighthill's whole tail force off when the tail's tangential flow reverses trapped
+    this fish swimming backwards (-0.11 m/s); see fishsim.hydro.lighthill."""
+    fm = build_model(default_fish(4, "free"))
+    tr = Simulator(fm, fluid=FluidSpec(), drive=AngleDrive(0.3, 1.0), forces=55.0, dt=2e-3).run(8.0, record_every=5)
+    late = tr.t > 4.0
+    u = tr.base_velocity_head[late, 0].mean()
+    assert u > 0.05
+    head, tail = tr.head_position[late], tr.tail_position[late]
+    heading = (head[-1] - head[0]) / np.linalg.norm(head[-1] - head[0])
+    lateral = (tail - head.mean(axis=0)) @ np.array([-heading[1], heading[0]])
+    strouhal = 1.0 * np.ptp(lateral) / u
+    assert 0.15 < strouhal < 0.45

@@ -8,7 +8,7 @@ switchable through :class:`FluidSpec`:
 * :mod:`fishsim.hydro.drag`: normal cross-flow drag and tangential skin friction, Gauss-Legendre
   quadrature along each segment.
 * :mod:`fishsim.hydro.lighthill`: Lighthill's (1971) large-amplitude reactive force at the
-  trailing edge, applied only while the wake sheds from the trailing edge.
+  trailing edge; its convective part acts only while the wake sheds from the trailing edge.
 * :mod:`fishsim.hydro.model`: :class:`Hydrodynamics`, the aggregator the simulator calls each
   step: ``Hydrodynamics(fluid, shape).evaluate(seg_state, t) -> HydroResult``.
 

@@ -162,10 +162,8 @@ class FluidSpec:
       segment centre is a node; the quadrature error is stated in ``fishsim.hydro.drag``).
     * ``lighthill_beta`` beta = 1: Lighthill's (1960) virtual mass per unit length at the
       trailing edge, m(L) = beta rho pi s^2 / 4 for a fin of span s, with beta close to 1.
-    * ``lighthill_switch_speed`` 0 m/s: the tail force is applied only while the flow passes the
-      tail from head to tail (tangential relative speed u > 0) and is zero otherwise. A positive
-      value ramps it in linearly over 0 <= u <= switch speed (continuous force for the
-      integrator); either way the term never adds energy.
+      The convective part of the tail force acts only while the wake sheds (tangential relative
+      speed u > 0); see ``fishsim.hydro.lighthill`` for the u <= 0 case. The term never adds energy.
 
     Switches ``added_mass``, ``drag``, ``lighthill`` turn each term on or off.
 
@@ -185,7 +183,6 @@ class FluidSpec:
     gauss_points: int = 5
     lighthill: bool = True
     lighthill_beta: float = 1.0
-    lighthill_switch_speed: float = 0.0
 
     def __post_init__(self) -> None:
         density = _finite_float(self.density, "density", FluidSpecError)
@@ -208,7 +205,6 @@ class FluidSpec:
             ("normal_drag_coefficient", ""),
             ("skin_friction_coefficient", ""),
             ("lighthill_beta", ""),
-            ("lighthill_switch_speed", " m/s"),
         ):
             value = _finite_float(getattr(self, name), name, FluidSpecError)
             if value < 0.0:
