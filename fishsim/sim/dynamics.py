@@ -41,7 +41,6 @@ from fishsim.drive import AngleDrive, Drive, TorqueDrive
 
 __all__ = ["FishDynamics", "Evaluation", "ConstantCommand"]
 
-_PLANAR_ROWS = np.array([0, 1, 5])  # (v_x, v_y, omega_z) rows of a 6D Pinocchio motion
 
 
 def _solve_spd(mass: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -151,7 +150,6 @@ class FishDynamics:
         self._drift = np.zeros((n_frames, 3))
         self._pos = np.zeros((n_frames, 2))
         self._rot = np.zeros((n_frames, 2, 2))
-        self._zero_a = np.zeros(self.nv)
         self._lower = np.tril_indices(self.nv, -1)
         # world angle of every body frame = sum of the revolute coordinates above it (planar chain)
         angle_map = np.zeros((n_frames, self.nq))
@@ -161,6 +159,7 @@ class FishDynamics:
             modules_above = list(self.module_indices[:max(min(k - 1, self.n_modules), 0)])
             angle_map[k, chain + modules_above] = 1.0
         self._angle_map = angle_map
+        self._init_frame_transforms()
         self.last_leg_force = np.zeros((self.n_modules, 2))
         """(N, 2) spring-law leg forces of the most recent derivative call, N."""
 
@@ -248,29 +247,80 @@ class FishDynamics:
             x[self.force_slice] = self.command(t).ravel()
 
     # ------------------------------------------------------------------ kinematics for the fluid
+    def _init_frame_transforms(self) -> None:
+        """Constants that move Pinocchio's world joint Jacobians to every frame in one batch.
+
+        Every fluid frame sits on a revolute-z joint (or on the universe: a clamped head) at a
+        fixed, unrotated offset t_k; its support mask says which columns of the world Jacobian
+        data.J (spatial, at the world origin) belong to its chain.
+        """
+        model = self.model
+        n_frames = len(self._all_frames)
+        self._support = np.zeros((n_frames, self.nv))  # (F, nv) 1 where column i moves frame k
+        self._offset = np.zeros((n_frames, 2))  # (F, 2) frame origin in its joint frame, m
+        self._origin_column = np.zeros(n_frames, dtype=np.intp)  # v index of the frame's joint
+        self._on_joint = np.zeros(n_frames)  # 1.0 on a joint, 0.0 on the universe
+        for k, fid in enumerate(self._all_frames):
+            frame = model.frames[fid]
+            joint = int(frame.parentJoint)
+            placement = frame.placement
+            if not np.array_equal(placement.rotation, np.eye(3)) or placement.translation[2] != 0.0:
+                raise ValueError(f"frame {frame.name} must be a planar, unrotated offset of its joint")
+            self._offset[k] = placement.translation[:2]
+            if joint == 0:
+                continue
+            if model.joints[joint].shortname() != "JointModelRZ":
+                raise ValueError(f"frame {frame.name} must sit on a revolute-z joint or the universe")
+            self._origin_column[k] = model.joints[joint].idx_v
+            self._on_joint[k] = 1.0
+            for j in model.supports[joint]:
+                if j > 0:
+                    iv, nvj = model.joints[j].idx_v, model.joints[j].nv
+                    self._support[k, iv:iv + nvj] = 1.0
+        # (F, 3, 6): world spatial motion at the origin -> planar local motion at frame k
+        self._to_local = np.zeros((n_frames, 3, 6))
+        # (2, F): rows (o_y, o_x) of each frame's joint origin from data.J[:2] (0 on the universe)
+        self._origin_sign = np.array([1.0, -1.0])[:, None] * self._on_joint
+        self._to_local[:, 2, 5] = 1.0
+
+    # ------------------------------------------------------------------ kinematics for the fluid
     def _segment_kinematics(self, q: NDArray[np.float64], v: NDArray[np.float64], placements_only: bool = False) -> None:
-        model, data = self.model, self.data
-        if placements_only:
-            pin.framesForwardKinematics(model, data, q)
-        else:
-            pin.forwardKinematics(model, data, q, v, self._zero_a)
-            pin.computeJointJacobians(model, data)
-            pin.updateFramePlacements(model, data)
-        local = pin.LOCAL
-        oMf = data.oMf
-        pos, jac, drift = self._pos, self._jac, self._drift
-        for k, fid in enumerate(self._all_frames):  # Pinocchio calls only; the maths is below
-            pos[k] = oMf[fid].translation[:2]
-            if not placements_only:
-                jac[k] = pin.getFrameJacobian(model, data, fid, local)[_PLANAR_ROWS]
-                drift[k] = pin.getFrameAcceleration(model, data, fid, local).vector[_PLANAR_ROWS]
+        """Fill pos, rot, jac (LOCAL, at every frame) and drift (LOCAL spatial Jdot v) for all frames.
+
+        One Pinocchio call computes the world joint Jacobian J and its time variation dJ for all
+        joints; numpy then moves them to all frames at once (no Python loop over frames):
+        the world spatial motion (v_O, w) at the origin is (v_O + w z x p, w) at point p, then
+        rotated by R^T. A spatial acceleration transforms the same way, and d/dt of the local
+        twist is X dJ v (X's own rate contributes -V x V = 0), which is Pinocchio's LOCAL frame
+        acceleration at vdot = 0.
+        """
+        pin.computeJointJacobiansTimeVariation(self.model, self.data, q, v)
+        jacobian = self.data.J  # (6, nv) world, at the origin, every joint's column
         angle = self._angle_map @ q
         c, s = np.cos(angle), np.sin(angle)
-        rot = self._rot
+        # the origin o of a revolute-z joint from its world column: z x (0 - o) = (o_y, -o_x)
+        oy, ox = jacobian[:2, self._origin_column] * self._origin_sign
+        tx, ty = self._offset[:, 0], self._offset[:, 1]
+        pos, rot = self._pos, self._rot
+        pos[:, 0] = ox + c * tx - s * ty
+        pos[:, 1] = oy + s * tx + c * ty
         rot[:, 0, 0] = c
         rot[:, 0, 1] = -s
         rot[:, 1, 0] = s
         rot[:, 1, 1] = c
+        if placements_only:
+            return
+        # X_k = [[R^T, (-(R^T p)_y, (R^T p)_x)], [0, 1]] acting on (v_x, v_y, w) at the origin
+        local_x = c * ox + s * oy + tx  # R^T p = R^T o + t
+        local_y = c * oy - s * ox + ty
+        to_local = self._to_local
+        to_local[:, :2, :2] = rot.transpose(0, 2, 1)
+        to_local[:, 0, 5] = -local_y
+        to_local[:, 1, 5] = local_x
+        support = self._support
+        np.multiply(np.matmul(to_local, jacobian), support[:, None, :], out=self._jac)
+        world_drift = support @ (self.data.dJ * v).T  # (F, 6) world spatial Jdot v of each chain
+        np.matmul(to_local, world_drift[:, :, None], out=self._drift[:, :, None])
 
     def segment_state(self, q: NDArray[np.float64], v: NDArray[np.float64]):
         """The ``fishsim.hydro.SegmentState`` at (q, v) (fresh arrays)."""
