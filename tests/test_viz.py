@@ -1,0 +1,254 @@
+"""Rerun recordings (fishsim.viz), read back with Rerun's own reader (rerun.chunk.RrdReader).
+
+Precision: Rerun stores Scalars as float64, so logged series must equal the trajectory's
+exactly; it stores positions / vectors as float32, so geometry must equal the float64 values
+rounded to float32 exactly (same cast). Times are stored as integer nanoseconds: equal to
+the record time within 1 ns.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rerun.chunk import RrdReader
+
+from fishsim import viz
+from fishsim.body import build_model, default_fish
+from fishsim.drive import AngleDrive
+from fishsim.hydro import FluidSpec
+from fishsim.sim import Simulator
+
+DT = 4e-3
+DURATION = 1.0
+RATE = 50.0
+
+
+@pytest.fixture(scope="module")
+def run():
+    """Default free fish, angle drive 0.3 rad at 2.1 Hz, 55 N, RK4 dt = 4 ms, 1 s, every step recorded."""
+    fm = build_model(default_fish(4, "free"))
+    tr = Simulator(fm, fluid=FluidSpec(), drive=AngleDrive(0.3, 2.1), forces=55.0, dt=DT).run(DURATION)
+    return fm, tr
+
+
+@pytest.fixture(scope="module")
+def recording(run, tmp_path_factory):
+    fm, tr = run
+    path = tmp_path_factory.mktemp("rrd") / "run.rrd"
+    logged = viz.log_trajectory(tr, fm, path, rate_hz=RATE, metadata={"scenario": "# Scenario\nfree swim"},
+                                modal_frequencies=[2.05, 6.5])
+    return path, logged, viz.read_recording(path)
+
+
+def _f32(x):
+    return np.asarray(x, dtype=np.float64).astype(np.float32)
+
+
+# ---------------------------------------------------------------------- output path
+def test_check_output_path_accepts_a_new_file_and_leaves_nothing(tmp_path: Path) -> None:
+    target = tmp_path / "new.rrd"
+    assert viz.check_output_path(target) == target.absolute()
+    assert not target.exists()  # the probe file is removed again
+
+
+def test_check_output_path_keeps_an_existing_file(tmp_path: Path) -> None:
+    target = tmp_path / "old.rrd"
+    target.write_bytes(b"abc")
+    viz.check_output_path(target)
+    assert target.read_bytes() == b"abc"
+
+
+@pytest.mark.parametrize("make, message", [
+    (lambda d: d / "missing" / "run.rrd", "does not exist"),
+    (lambda d: d / "run.txt", "must end in .rrd"),
+    (lambda d: d, "must end in .rrd"),
+    (lambda d: (d / "dir.rrd").mkdir() or d / "dir.rrd", "is a directory"),
+    (lambda d: (d / "file").write_text("x") and d / "file" / "run.rrd", "is not a directory"),
+])
+def test_check_output_path_rejects_bad_paths(tmp_path: Path, make, message) -> None:
+    with pytest.raises(viz.OutputPathError, match=message):
+        viz.check_output_path(make(tmp_path))
+
+
+@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root can write read-only directories")
+def test_check_output_path_rejects_unwritable_directory(tmp_path: Path) -> None:
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        with pytest.raises(viz.OutputPathError, match="cannot write recording"):
+            viz.check_output_path(locked / "run.rrd")
+    finally:
+        locked.chmod(0o700)
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux /proc (a directory nobody may create files in)")
+def test_check_output_path_rejects_a_directory_that_refuses_files() -> None:
+    """/proc refuses new files even for root, unlike a chmod-ed directory."""
+    with pytest.raises(viz.OutputPathError, match="cannot write recording"):
+        viz.check_output_path("/proc/fishsim_probe.rrd")
+
+
+def test_log_trajectory_checks_the_path_before_logging(run, tmp_path: Path) -> None:
+    fm, tr = run
+    with pytest.raises(viz.OutputPathError, match="does not exist"):
+        viz.log_trajectory(tr, fm, tmp_path / "nope" / "run.rrd")
+
+
+# ---------------------------------------------------------------------- sampling
+def test_sample_indices_pick_the_nearest_record_at_the_chosen_rate() -> None:
+    t = np.arange(251) * DT  # 0 .. 1 s at 4 ms
+    np.testing.assert_array_equal(viz.sample_indices(t, 50.0), np.arange(0, 251, 5))
+    np.testing.assert_array_equal(viz.sample_indices(t, None), np.arange(251))
+    np.testing.assert_array_equal(viz.sample_indices(t, 1e4), np.arange(251))  # never duplicates
+    idx = viz.sample_indices(t, 30.0)  # 1/30 s is not a multiple of 4 ms: nearest record
+    targets = np.arange(31) / 30.0
+    assert np.all(np.abs(t[idx] - targets) <= DT / 2 + 1e-12)
+    for bad in (0.0, -1.0, float("nan"), True, "50"):
+        with pytest.raises(ValueError, match="rate_hz"):
+            viz.sample_indices(t, bad)
+
+
+# ---------------------------------------------------------------------- geometry
+def test_geometry_matches_the_trajectory_and_the_module_kinematics(run) -> None:
+    """Independent checks of the Pinocchio-derived drawing geometry (tolerance 1e-12 m / rad,
+    float64 round-off): body centres equal the simulator's recorded segment_position; body yaws
+    equal base yaw + cumulative (drive, q_1..q_j) angles; each leg's drawn length equals
+    raprpm's closed-form |l_i(q_j)| of the module at the recorded joint angle."""
+    fm, tr = run
+    geo = viz.fish_geometry(fm, tr.q)
+    np.testing.assert_allclose(geo.body_centre, tr.segment_position, rtol=0, atol=1e-12)
+    angles = np.column_stack([tr.base_pose[:, 2], tr.drive_angle, tr.joint_angle])
+    expected_yaw = np.cumsum(angles, axis=1)
+    np.testing.assert_allclose(np.cos(geo.body_yaw - expected_yaw), 1.0, rtol=0, atol=1e-12)
+    drawn = np.linalg.norm(geo.leg_upper - geo.leg_lower, axis=-1)  # (T, N, 2)
+    for j, module in enumerate(fm.spec.modules):
+        np.testing.assert_allclose(drawn[:, j], module.geometry.legs(tr.joint_angle[:, j]).length, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(geo.fin[:, 1], tr.tail_position, rtol=0, atol=1e-12)
+
+
+# ---------------------------------------------------------------------- recording
+EXPECTED_TEMPORAL = {
+    "/fish/body", "/fish/fin", "/fish/joints", "/fish/legs", "/fish/fluid_force", "/fish/tail_force",
+    "/fish/trace/head", "/fish/trace/tail",
+    "/series/joint_angle", "/series/stiffness/K", "/series/stiffness/K_a", "/series/stiffness/K_p",
+    "/series/force/command", "/series/force/driver", "/series/force/leg",
+    "/series/drive/angle", "/series/drive/phase", "/series/drive/torque", "/series/drive/power",
+    "/series/motion/forward_speed", "/series/motion/thrust",
+}
+EXPECTED_STATIC = {"/fish/path/head", "/fish/path/tail", "/meta/fish_spec", "/meta/modes", "/meta/run", "/meta/scenario"}
+
+
+def test_recording_has_every_entity_with_one_row_per_sample(run, recording) -> None:
+    _, tr = run
+    path, logged, data = recording
+    np.testing.assert_array_equal(logged.indices, np.arange(0, len(tr), 5))  # 50 Hz from 250 Hz records
+    k = logged.indices.size
+    assert k == 51
+    assert set(data) == EXPECTED_TEMPORAL | EXPECTED_STATIC | {"/__properties"}
+    for entity in EXPECTED_TEMPORAL:
+        assert len(data[entity]["sim_time"]) == k, entity
+        np.testing.assert_allclose(data[entity]["sim_time"], tr.t[logged.indices], rtol=0, atol=1e-9)
+    for entity in EXPECTED_STATIC:
+        assert len(data[entity]["sim_time"]) == 0, entity
+    assert len(RrdReader(path).blueprints()) == 1  # the default blueprint travels with the recording
+
+
+def test_logged_series_equal_the_trajectory(run, recording) -> None:
+    """Scalars are float64 in Rerun: exact equality."""
+    _, tr = run
+    _, logged, data = recording
+    idx = logged.indices
+    np.testing.assert_array_equal(np.array(data["/series/joint_angle"]["Scalars:scalars"]), tr.joint_angle[idx])
+    np.testing.assert_array_equal(np.array(data["/series/force/leg"]["Scalars:scalars"]), tr.leg_force[idx].reshape(idx.size, -1))
+    np.testing.assert_array_equal(np.array(data["/series/stiffness/K_a"]["Scalars:scalars"]), tr.stiffness_active[idx])
+    np.testing.assert_array_equal(np.array(data["/series/drive/torque"]["Scalars:scalars"])[:, 0], tr.drive_torque[idx])
+    np.testing.assert_array_equal(np.array(data["/series/motion/forward_speed"]["Scalars:scalars"])[:, 0],
+                                  tr.base_velocity_head[idx, 0])
+    names = data["/series/force/leg"]["static"]["SeriesLines:names"][0]
+    assert names[:2] == ["leg module1_leg1", "leg module1_leg2"] and len(names) == 8
+
+
+def test_drive_phase_advances_at_the_drive_frequency(run, recording) -> None:
+    """Constant 2.1 Hz: phase = 2 pi 2.1 t mod 2 pi (trapezoid exact for constant f; 1e-9 rad)."""
+    _, tr = run
+    _, logged, data = recording
+    phase = np.array(data["/series/drive/phase"]["Scalars:scalars"])[:, 0]
+    expected = np.mod(2 * np.pi * 2.1 * tr.t[logged.indices], 2 * np.pi)
+    np.testing.assert_allclose(np.cos(phase - expected), 1.0, rtol=0, atol=1e-12)
+
+
+def test_logged_geometry_equals_the_trajectory_in_float32(run, recording) -> None:
+    """Positions are float32 in Rerun: the float64 values cast to float32, exactly."""
+    fm, tr = run
+    _, logged, data = recording
+    idx = logged.indices
+    tail = np.array(data["/fish/trace/tail"]["Points2D:positions"], dtype=np.float32)[:, 0]
+    np.testing.assert_array_equal(tail, _f32(tr.tail_position[idx]))
+    head = np.array(data["/fish/trace/head"]["Points2D:positions"], dtype=np.float32)[:, 0]
+    np.testing.assert_array_equal(head, _f32(tr.head_position[idx]))
+    tail_path = np.array(data["/fish/path/tail"]["static"]["LineStrips2D:strips"][0][0], dtype=np.float32)
+    np.testing.assert_array_equal(tail_path, _f32(tr.tail_position[idx]))
+    legs = np.array(data["/fish/legs"]["LineStrips2D:strips"], dtype=np.float32)  # (K, 2N, 2, 2)
+    geo = viz.fish_geometry(fm, tr.q[idx])
+    np.testing.assert_array_equal(legs[:, :, 0], _f32(geo.leg_lower.reshape(idx.size, -1, 2)))
+    np.testing.assert_array_equal(legs[:, :, 1], _f32(geo.leg_upper.reshape(idx.size, -1, 2)))
+    centres = np.array(data["/fish/fluid_force"]["Arrows2D:origins"], dtype=np.float32)
+    np.testing.assert_array_equal(centres, _f32(tr.segment_position[idx]))
+
+
+def test_leg_colours_follow_the_leg_force(run, recording) -> None:
+    """Each leg's colour (packed RGBA u32) is the colour map of its own recorded force."""
+    fm, tr = run
+    _, logged, data = recording
+    idx = logged.indices
+    packed = np.array(data["/fish/legs"]["LineStrips2D:colors"], dtype=np.uint32)  # (K, 2N)
+    rgb = np.stack([(packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255], axis=-1)
+    force_max = max(fm.spec.force_range[1], float(tr.leg_force.max()))
+    expected = viz._leg_colours(tr.leg_force[idx].reshape(idx.size, -1), force_max)
+    np.testing.assert_array_equal(rgb, expected)
+    assert len({tuple(c) for c in rgb.reshape(-1, 3)}) > 4  # the force really varies the colour
+
+
+def test_fluid_arrows_are_the_rotated_fluid_wrench(run, recording) -> None:
+    """Arrow = scale * R(yaw) (F_x, F_y) of each body (float32 storage: rtol 1e-6)."""
+    fm, tr = run
+    _, logged, data = recording
+    idx = logged.indices
+    vectors = np.array(data["/fish/fluid_force"]["Arrows2D:vectors"], dtype=float)
+    yaw = np.cumsum(np.column_stack([tr.base_pose[:, 2], tr.drive_angle, tr.joint_angle]), axis=1)[idx]
+    fx, fy = tr.fluid_wrench[idx, :, 0], tr.fluid_wrench[idx, :, 1]
+    world = np.stack([np.cos(yaw) * fx - np.sin(yaw) * fy, np.sin(yaw) * fx + np.cos(yaw) * fy], -1)
+    np.testing.assert_allclose(vectors, logged.force_arrow_scale * world, rtol=1e-6, atol=1e-7)
+    assert logged.force_arrow_scale > 0
+
+
+def test_metadata_is_logged_as_text(recording) -> None:
+    _, _, data = recording
+    assert "free swim" in data["/meta/scenario"]["static"]["TextDocument:text"][0][0]
+    assert "2.0500" in data["/meta/modes"]["static"]["TextDocument:text"][0][0]
+    spec_text = data["/meta/fish_spec"]["static"]["TextDocument:text"][0][0]
+    assert "N = 4 modules" in spec_text and "ModuleGeometry" in spec_text
+
+
+def test_fluid_arrows_can_be_switched_off_and_every_record_logged(run, tmp_path: Path) -> None:
+    fm, tr = run
+    path = tmp_path / "plain.rrd"
+    logged = viz.log_trajectory(tr, fm.spec, path, rate_hz=None, fluid_arrows=False)
+    data = viz.read_recording(path)
+    assert "/fish/fluid_force" not in data and "/fish/tail_force" not in data
+    assert len(data["/series/joint_angle"]["sim_time"]) == len(tr) == logged.indices.size
+
+
+def test_bad_inputs_are_named(run, tmp_path: Path) -> None:
+    fm, tr = run
+    with pytest.raises(ValueError, match="metadata names"):
+        viz.log_trajectory(tr, fm, tmp_path / "a.rrd", metadata={"bad/name": "x"})
+    with pytest.raises(ValueError, match="the fish that was simulated"):
+        viz.log_trajectory(tr, default_fish(3, "free"), tmp_path / "b.rrd")
+    with pytest.raises(TypeError, match="Trajectory"):
+        viz.log_trajectory({"t": 0}, fm, tmp_path / "c.rrd")
+    assert not (tmp_path / "a.rrd").exists() and not (tmp_path / "b.rrd").exists()
