@@ -360,6 +360,15 @@ class ModuleStack:
             arr = np.array(values)
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        # constants of torque_and_leg_force, (N, 2) per leg: with r = R(q) a and the lower joint b,
+        # b . r = c P - s Q, (b x r)_z = s P + c Q, |l|^2 = |a|^2 + |b|^2 - 2 b . r
+        ax, ay = _SIDES * self.r_a[:, None], self.L_c[:, None] * np.ones(2)
+        bx, by = _SIDES * self.r_b[:, None], (self.L_c - self.l_0)[:, None] * np.ones(2)
+        k = self.leg_stiffness[:, None] * np.ones(2)
+        object.__setattr__(self, "_lean", (
+            bx * ax + by * ay, bx * ay - by * ax, ax * ax + ay * ay + bx * bx + by * by,
+            k, k * self.rest_leg_length[:, None],
+        ))
 
     def __len__(self) -> int:
         return len(self.modules)
@@ -387,20 +396,15 @@ class ModuleStack:
         """Lean path of :meth:`torque_and_stiffness` for a simulator's inner loop.
 
         The same formulas (tau = sum_i F_i n_i/|l_i|, F_i = f_i - k'(|l_i| - |l_i0|)) without the
-        stiffness and the intermediate arrays. q: (N,) rad; f: (N, 2) N. Returns tau (N,) N m
-        and leg forces F (N, 2) N.
+        stiffness and the intermediate arrays; |l_i| and n_i from per-leg constants (law of
+        cosines), so a call is a dozen numpy operations (same values to ~1e-15 relative).
+        q: (N,) rad; f: (N, 2) N. Returns tau (N,) N m and leg forces F (N, 2) N.
         """
+        p, q_coef, radius2, k, k_rest = self._lean  # see __post_init__
         c, s = np.cos(q)[:, None], np.sin(q)[:, None]
-        ax = _SIDES * self.r_a[:, None]
-        ay = self.L_c[:, None]
-        rx = c * ax - s * ay
-        ry = s * ax + c * ay
-        bx = _SIDES * self.r_b[:, None]
-        by = (self.L_c - self.l_0)[:, None]
-        lx, ly = rx - bx, ry - by
-        length = np.sqrt(lx * lx + ly * ly)
-        force = f - self.leg_stiffness[:, None] * (length - self.rest_leg_length[:, None])
-        tau = np.sum(force * (bx * ry - by * rx) / length, axis=-1)
+        length = np.sqrt(radius2 - 2.0 * (c * p - s * q_coef))
+        force = f + k_rest - k * length
+        tau = np.sum(force * (s * p + c * q_coef) / length, axis=-1)
         return tau, force
 
     def spring_energy(self, q: NDArray[np.float64], f: NDArray[np.float64]) -> NDArray[np.float64]:
