@@ -1,0 +1,5 @@
+"""Frequency-matching experiments: metrics of a run, sweep grids and their executor."""
+
+from fishsim.experiments.metrics import MetricsError, SwimMetrics, compute_metrics, period_means, settled_period
+
+__all__ = ["MetricsError", "SwimMetrics", "compute_metrics", "period_means", "settled_period"]

@@ -1,0 +1,282 @@
+"""Sweeps: the runs of a scenario, one worker function that reduces a run to metrics, the
+executor interface (local processes by default) and the resumable results folder.
+
+A run's trajectory never leaves its worker: :func:`run_point` returns one flat row of
+metrics, so a sweep of hundreds of runs keeps memory flat. Results folder layout:
+
+* ``runs/run_NNNNN.json``: one finished run (its parameters and metrics), written as it
+  finishes; ``--resume`` skips every run that has one;
+* ``metrics_partial.csv``: rows appended as runs finish (arrival order);
+* ``metrics.csv`` / ``metrics.parquet``: the final table, sorted by run index, rebuilt from the
+  run files (so a resumed sweep gives the same table as an uninterrupted one);
+* ``resolved_scenario.json``: the scenario with every default filled in.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+from collections.abc import Callable, Iterable, Iterator
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Protocol
+
+import numpy as np
+
+from fishsim.experiments.metrics import MetricsError, compute_metrics
+from fishsim.scenario import Scenario, ScenarioError
+
+__all__ = ["RunPoint", "plan_runs", "run_point", "Executor", "SerialExecutor", "ProcessExecutor",
+           "run_sweep", "read_table", "SweepResult"]
+
+
+
+@dataclass(frozen=True)
+class RunPoint:
+    """One run of a sweep: its index and grid values (None: taken from the scenario)."""
+
+    index: int
+    frequency_hz: float | None
+    force_n: float | None
+
+
+def plan_runs(scenario: Scenario) -> list[RunPoint]:
+    """Every (frequency, force) combination of the scenario, frequency-major.
+
+    Raises:
+        ScenarioError: a ``matched`` schedule with a drive frequency outside the tunable band.
+    """
+    points = [RunPoint(i, f, force) for i, (f, force) in
+              enumerate((f, force) for f in scenario.frequencies_hz for force in scenario.forces_n)]
+    if scenario.schedule.kind == "matched":
+        for p in points:
+            _schedule(scenario, p)  # fail before any run starts
+    return points
+
+
+def _modal_conditions(scenario: Scenario) -> tuple[str, str]:
+    return scenario.fish.head, ("held" if scenario.drive.kind == "angle" else "free")
+
+
+def _schedule(scenario: Scenario, point: RunPoint):
+    """The internal-force command for a run: an array (N, 2) N or a ForceSchedule."""
+    from fishsim.modes import FrequencyOutOfBandError, plan_forces
+    from fishsim.schedule import FrequencyForce, PiecewiseLinearForce
+
+    sched, n = scenario.schedule, scenario.fish.n_modules
+    if point.force_n is not None:
+        return np.full((n, 2), float(point.force_n))
+    if sched.kind == "table":
+        return PiecewiseLinearForce(sched.times_s, sched.forces_n, n)
+    # matched: plan for the run's frequency (or every frequency of the drive profile)
+    head, drive = _modal_conditions(scenario)
+    freqs = ([point.frequency_hz] if point.frequency_hz is not None
+             else sorted(set(scenario.drive.profile_frequencies_hz or [scenario.drive.frequency_hz])))
+    try:
+        table = plan_forces(scenario.fish.spec(), freqs, head=head, drive=drive, fluid=scenario.fluid.spec(),
+                            profile=sched.profile)
+    except FrequencyOutOfBandError as exc:
+        raise ScenarioError(f"scenario {scenario.name!r}: schedule.kind = 'matched': {exc}") from None
+    if len(freqs) == 1:
+        return table[0]
+    return FrequencyForce(freqs, table, n)
+
+
+def _segments(tr) -> list[tuple[float, float]]:
+    """[(t_start, t_end)] of the constant-frequency stretches of a run."""
+    f = np.asarray(tr.drive_frequency)
+    cuts = np.flatnonzero(np.diff(f) != 0) + 1
+    bounds = [0, *cuts.tolist(), len(f)]
+    return [(float(tr.t[a]), float(tr.t[b - 1])) for a, b in zip(bounds, bounds[1:])]
+
+
+def _slice(tr, a: float, b: float):
+    keep = (tr.t >= a) & (tr.t <= b)
+    arrays = {f.name: getattr(tr, f.name)[keep] for f in dataclasses.fields(tr)
+              if isinstance(getattr(tr, f.name), np.ndarray) and f.name != "preload_first_loss"}
+    return dataclasses.replace(tr, **arrays)
+
+
+def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
+    """Simulate one run and reduce it to metric rows (one per constant-frequency stretch).
+
+    A run that fails (diverges, leaves a module's angle range, too short for the metrics) gives
+    one row with ``status`` = the error message and NaN metrics, so a sweep goes on.
+    """
+    from fishsim.sim import SimulationError, Simulator
+
+    spec = scenario.fish.spec()
+    fluid = scenario.fluid.spec()
+    base = {"run": point.index, "frequency_hz": point.frequency_hz if point.frequency_hz is not None else math.nan,
+            "force_n": point.force_n if point.force_n is not None else math.nan}
+    try:
+        sim = Simulator(spec, fluid=fluid, drive=scenario.drive.build(point.frequency_hz),
+                        forces=_schedule(scenario, point), dt=scenario.run.dt_s, integrator=scenario.run.integrator)
+        tr = sim.run(scenario.run.duration_s, record_every=scenario.run.record_every)
+        rows = []
+        for k, (a, b) in enumerate(_segments(tr)):
+            piece = tr if a == float(tr.t[0]) and b == float(tr.t[-1]) else _slice(tr, a, b)
+            m = compute_metrics(piece, spec, fluid=fluid)
+            command = np.asarray(piece.force_command)
+            rows.append({**base, "segment": k, "segment_start_s": a, "status": "ok",
+                         "mean_force_command_n": float(command.mean()), **m.as_row()})
+        return rows
+    except (SimulationError, MetricsError) as exc:
+        return [{**base, "segment": 0, "segment_start_s": 0.0, "status": f"failed: {exc}"}]
+
+
+# ---------------------------------------------------------------------- executors
+class Executor(Protocol):
+    """Runs ``function(item)`` for every item; yields (item, result) as each finishes.
+
+    A cluster engine replaces the process pool by implementing this one method.
+    """
+
+    def map_unordered(self, function: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
+        ...
+
+
+class SerialExecutor:
+    """Runs the items one after another in this process (debugging, tests)."""
+
+    def map_unordered(self, function, items):
+        for item in items:
+            yield item, function(item)
+
+
+class ProcessExecutor:
+    """A ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` local processes."""
+
+    def __init__(self, workers: int = 2) -> None:
+        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+            raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+        self.workers = workers
+
+    def map_unordered(self, function, items):
+        with ProcessPoolExecutor(max_workers=self.workers) as pool:
+            futures = {pool.submit(function, item): item for item in items}
+            for future in as_completed(futures):
+                yield futures[future], future.result()
+
+
+class _Job:
+    """Picklable run_point bound to a scenario."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        self.scenario = scenario
+
+    def __call__(self, point: RunPoint) -> list[dict[str, Any]]:
+        return run_point(self.scenario, point)
+
+
+# ---------------------------------------------------------------------- results folder
+@dataclass(frozen=True)
+class SweepResult:
+    """What a sweep wrote: the final table path(s) and the rows (sorted by run, segment)."""
+
+    rows: list[dict[str, Any]]
+    csv_path: Path
+    parquet_path: Path | None
+    n_ran: int
+    n_skipped: int
+
+
+def _row_columns(n_modules: int) -> list[str]:
+    """Every column a run row can have, in table order."""
+    from fishsim.experiments.metrics import SwimMetrics
+
+    cols = ["run", "frequency_hz", "force_n", "segment", "segment_start_s", "status", "mean_force_command_n"]
+    for f in dataclasses.fields(SwimMetrics):
+        if f.name in ("phase_lag_rad", "module_amplitude_rad"):
+            cols += [f"{f.name}_{j}" for j in range(1, n_modules + 1)]
+        else:
+            cols.append(f.name)
+    return cols
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> None:
+    tmp = path.with_suffix(".csv.tmp")
+    with tmp.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns, restval="")
+        writer.writeheader()
+        writer.writerows(rows)
+    os.replace(tmp, path)
+
+
+def read_table(path: str | Path) -> list[dict[str, str]]:
+    """The rows of a metrics CSV (strings, as written)."""
+    with Path(path).open(newline="") as fh:
+        return list(csv.DictReader(fh))
+
+
+def run_sweep(scenario: Scenario, out_dir: str | Path, *, executor: Executor | None = None,
+              resume: bool = False, progress: Callable[[int, int], None] | None = None) -> SweepResult:
+    """Run every point of ``scenario``, writing into ``out_dir`` as each run finishes.
+
+    Args:
+        executor: where the runs go (default ``ProcessExecutor(2)``).
+        resume: skip the runs whose ``runs/run_NNNNN.json`` exists; the folder's resolved
+            scenario must equal this one.
+        progress: called as progress(done, total) after each finished run (done counts skips).
+
+    Raises:
+        ScenarioError: the folder holds results of another scenario (or, without ``resume``,
+            any results at all).
+    """
+    out = Path(out_dir)
+    runs_dir = out / "runs"
+    resolved_path = out / "resolved_scenario.json"
+    resolved = scenario.resolved()
+    if resolved_path.exists() or runs_dir.exists():
+        if not resume:
+            raise ScenarioError(f"{out} already holds sweep results: pass --resume to continue it or choose a new folder")
+        old = json.loads(resolved_path.read_text()) if resolved_path.exists() else None
+        if old != resolved:
+            raise ScenarioError(f"{out} holds results of a different scenario; resume needs the same scenario file")
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    resolved_path.write_text(json.dumps(resolved, indent=2) + "\n")
+
+    points = plan_runs(scenario)
+    done = {int(p.stem.split("_")[1]) for p in runs_dir.glob("run_*.json")} if resume else set()
+    todo = [p for p in points if p.index not in done]
+    total, count = len(points), len(points) - len(todo)
+    if progress is not None:
+        progress(count, total)
+    partial = out / "metrics_partial.csv"
+    executor = executor if executor is not None else ProcessExecutor(2)
+    columns = _row_columns(scenario.fish.n_modules)
+    header_written = partial.exists() and partial.stat().st_size > 0
+    with partial.open("a", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=columns, restval="")
+        for point, rows in executor.map_unordered(_Job(scenario), todo):
+            tmp = runs_dir / f"run_{point.index:05d}.json.tmp"
+            tmp.write_text(json.dumps({"point": dataclasses.asdict(point), "rows": rows}, allow_nan=True))
+            os.replace(tmp, runs_dir / f"run_{point.index:05d}.json")
+            if not header_written:
+                writer.writeheader()
+                header_written = True
+            writer.writerows(rows)
+            fh.flush()
+            count += 1
+            if progress is not None:
+                progress(count, total)
+
+    rows: list[dict[str, Any]] = []
+    for point in points:
+        rows += json.loads((runs_dir / f"run_{point.index:05d}.json").read_text())["rows"]
+    csv_path = out / "metrics.csv"
+    _write_csv(csv_path, rows, columns)
+    parquet_path = None
+    if scenario.outputs.parquet:
+        import pyarrow as pa
+        import pyarrow.parquet as pq
+
+        cols = columns
+        table = pa.table({c: [r.get(c) for r in rows] for c in cols})
+        parquet_path = out / "metrics.parquet"
+        pq.write_table(table, parquet_path)
+    return SweepResult(rows, csv_path, parquet_path, len(todo), total - len(todo))

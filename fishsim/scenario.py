@@ -1,0 +1,332 @@
+"""Scenario files: one TOML file describes a whole experiment (fish, fluid, drive, schedule, run,
+sweep grid, outputs), validated with pydantic v2.
+
+Every key states its unit in its name (``amplitude_deg`` or ``amplitude_rad``, ``duration_s``,
+``forces_n``). Unknown keys are errors. Any problem raises :class:`ScenarioError` naming the file,
+the key path and what is allowed. Sections (all optional except ``drive``; defaults shown by
+``fishsim run``'s resolved scenario):
+
+* ``[fish]``: ``name = "default"`` (the half-scale paper fish, :func:`fishsim.body.default_fish`),
+  ``n_modules``, ``scale``, ``head = "free" | "clamped"``;
+* ``[fluid]``: ``density_kg_m3``, ``current_m_s = [x, y]``, term switches and coefficients
+  (:class:`fishsim.hydro.FluidSpec`);
+* ``[drive]``: ``kind = "angle" | "torque"``, exactly one of ``amplitude_deg`` /
+  ``amplitude_rad`` (angle) or ``amplitude_n_m`` (torque), ``frequency_hz`` (a single run or the
+  default of a sweep), or a profile ``profile_times_s`` + ``profile_frequencies_hz``;
+* ``[schedule]``: ``kind = "constant"`` (``force_n``), ``"table"`` (``times_s`` and ``forces_n``:
+  piecewise linear in time) or ``"matched"`` (planned by :mod:`fishsim.modes` so the first wet
+  mode sits on the drive frequency; ``profile = "uniform" | "equal_stiffness"``);
+* ``[run]``: ``duration_s``, ``dt_s``, ``record_every``, ``integrator``;
+* ``[sweep]``: ``frequencies_hz`` and/or ``forces_n``, each a list or ``{start, stop, num}``;
+  every combination is one run (a force in the grid replaces the schedule by a constant one);
+* ``[outputs]``: ``figures``, ``parquet``.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - Python 3.10 uses the backport
+    import tomli as tomllib
+
+__all__ = ["ScenarioError", "Scenario", "load_scenario", "parse_scenario", "Grid"]
+
+
+class ScenarioError(ValueError):
+    """An invalid scenario; the message names the file, the key and what is allowed."""
+
+
+PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
+NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
+FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+
+class Grid(_Section):
+    """An evenly spaced axis: ``num`` values from ``start`` to ``stop`` inclusive."""
+
+    start: PositiveFloat
+    stop: PositiveFloat
+    num: Annotated[int, Field(ge=1, le=1000)]
+
+    @model_validator(mode="after")
+    def _ordered(self) -> Grid:
+        if self.stop < self.start:
+            raise ValueError(f"stop ({self.stop}) must be >= start ({self.start})")
+        return self
+
+    def values(self) -> list[float]:
+        """The axis values."""
+        return [float(v) for v in np.linspace(self.start, self.stop, self.num)]
+
+
+Axis = Union[Annotated[list[PositiveFloat], Field(min_length=1, max_length=1000)], Grid]
+
+
+def _axis(axis: Axis | None) -> list[float] | None:
+    return None if axis is None else (axis.values() if isinstance(axis, Grid) else [float(v) for v in axis])
+
+
+class FishSection(_Section):
+    """The fish: a named default with overrides."""
+
+    name: Literal["default"] = "default"
+    n_modules: Annotated[int, Field(ge=1, le=32)] = 4
+    scale: Annotated[float, Field(gt=0.01, le=10, allow_inf_nan=False)] = 0.5
+    head: Literal["free", "clamped"] = "free"
+
+    def spec(self):
+        """The :class:`fishsim.body.FishSpec`."""
+        from fishsim.body import default_fish
+
+        return default_fish(self.n_modules, self.head, self.scale)
+
+
+class FluidSection(_Section):
+    """The fluid (:class:`fishsim.hydro.FluidSpec` with units in the key names)."""
+
+    density_kg_m3: PositiveFloat = 1000.0
+    current_m_s: Annotated[tuple[FiniteFloat, FiniteFloat], Field()] = (0.0, 0.0)
+    added_mass: bool = True
+    added_mass_coefficient: NonNegativeFloat = 1.0
+    drag: bool = True
+    normal_drag_coefficient: NonNegativeFloat = 1.5
+    skin_friction_coefficient: NonNegativeFloat = 0.02
+    lighthill: bool = True
+    lighthill_beta: NonNegativeFloat = 1.0
+
+    def spec(self):
+        """The :class:`fishsim.hydro.FluidSpec`."""
+        from fishsim.hydro import FluidSpec
+
+        return FluidSpec(density=self.density_kg_m3, current=tuple(self.current_m_s), added_mass=self.added_mass,
+                         added_mass_coefficient=self.added_mass_coefficient, drag=self.drag,
+                         normal_drag_coefficient=self.normal_drag_coefficient,
+                         skin_friction_coefficient=self.skin_friction_coefficient,
+                         lighthill=self.lighthill, lighthill_beta=self.lighthill_beta)
+
+
+class DriveSection(_Section):
+    """The head drive: a sinusoid of a constant frequency or a stepped frequency profile."""
+
+    kind: Literal["angle", "torque"] = "angle"
+    amplitude_deg: Annotated[float, Field(ge=0, le=60, allow_inf_nan=False)] | None = None
+    amplitude_rad: Annotated[float, Field(ge=0, le=1.05, allow_inf_nan=False)] | None = None
+    amplitude_n_m: NonNegativeFloat | None = None
+    frequency_hz: PositiveFloat | None = None
+    profile_times_s: list[NonNegativeFloat] | None = None
+    profile_frequencies_hz: list[PositiveFloat] | None = None
+
+    @model_validator(mode="after")
+    def _consistent(self) -> DriveSection:
+        given = [k for k in ("amplitude_deg", "amplitude_rad", "amplitude_n_m") if getattr(self, k) is not None]
+        allowed = ["amplitude_deg", "amplitude_rad"] if self.kind == "angle" else ["amplitude_n_m"]
+        if len(given) != 1 or given[0] not in allowed:
+            raise ValueError(f"a {self.kind} drive needs exactly one of {' or '.join(allowed)}, got {given or 'none'}")
+        prof = (self.profile_times_s, self.profile_frequencies_hz)
+        if (prof[0] is None) != (prof[1] is None):
+            raise ValueError("give both profile_times_s and profile_frequencies_hz, or neither")
+        if prof[0] is not None:
+            if self.frequency_hz is not None:
+                raise ValueError("give frequency_hz or a profile (profile_times_s, profile_frequencies_hz), not both")
+            if len(prof[0]) != len(prof[1]) or not prof[0] or prof[0][0] != 0 or any(
+                    b <= a for a, b in zip(prof[0], prof[0][1:])):
+                raise ValueError("profile_times_s must start at 0, increase strictly and match "
+                                 "profile_frequencies_hz in length")
+        return self
+
+    @property
+    def amplitude(self) -> float:
+        """Amplitude in SI (rad or N m)."""
+        if self.amplitude_deg is not None:
+            return math.radians(self.amplitude_deg)
+        return float(self.amplitude_rad if self.amplitude_rad is not None else self.amplitude_n_m)
+
+    def build(self, frequency_hz: float | None = None):
+        """The :class:`fishsim.drive.AngleDrive` / ``TorqueDrive`` (``frequency_hz`` overrides)."""
+        from fishsim.drive import AngleDrive, FrequencyProfile, TorqueDrive
+
+        if frequency_hz is not None:
+            freq: Any = float(frequency_hz)
+        elif self.profile_times_s is not None:
+            freq = FrequencyProfile(tuple(self.profile_times_s), tuple(self.profile_frequencies_hz))
+        elif self.frequency_hz is not None:
+            freq = self.frequency_hz
+        else:
+            raise ScenarioError("drive.frequency_hz is not set and no sweep frequency was given")
+        cls = AngleDrive if self.kind == "angle" else TorqueDrive
+        return cls(self.amplitude, freq)
+
+
+class ScheduleSection(_Section):
+    """The internal-force schedule."""
+
+    kind: Literal["constant", "table", "matched"] = "constant"
+    force_n: NonNegativeFloat | None = None
+    times_s: list[NonNegativeFloat] | None = None
+    forces_n: list[NonNegativeFloat] | None = None
+    profile: Literal["uniform", "equal_stiffness"] = "uniform"
+
+    @model_validator(mode="after")
+    def _consistent(self) -> ScheduleSection:
+        if self.kind == "constant" and (self.times_s is not None or self.forces_n is not None):
+            raise ValueError("a constant schedule takes force_n only (times_s / forces_n belong to kind = 'table')")
+        if self.kind == "table":
+            if self.times_s is None or self.forces_n is None or len(self.times_s) != len(self.forces_n) \
+                    or len(self.times_s) < 2:
+                raise ValueError("a table schedule needs times_s and forces_n of equal length >= 2")
+            if self.force_n is not None:
+                raise ValueError("a table schedule takes times_s and forces_n, not force_n")
+        if self.kind == "matched" and (self.force_n is not None or self.times_s is not None or self.forces_n is not None):
+            raise ValueError("a matched schedule is planned from the drive frequency: give only profile")
+        return self
+
+
+class RunSection(_Section):
+    """Run length and integration."""
+
+    duration_s: Annotated[float, Field(gt=0, le=1e5, allow_inf_nan=False)] = 8.0
+    dt_s: Annotated[float, Field(gt=0, le=0.01, allow_inf_nan=False)] = 4e-3
+    record_every: Annotated[int, Field(ge=1, le=1000)] = 2
+    integrator: Literal["rk4", "semi_implicit_euler"] = "rk4"
+
+    @model_validator(mode="after")
+    def _steps(self) -> RunSection:
+        if self.duration_s < self.dt_s:
+            raise ValueError(f"duration_s ({self.duration_s}) must be >= dt_s ({self.dt_s})")
+        return self
+
+
+class SweepSection(_Section):
+    """The grid: every (frequency, force) combination is a run."""
+
+    frequencies_hz: Axis | None = None
+    forces_n: Axis | None = None
+
+
+class OutputsSection(_Section):
+    """What ``fishsim run`` writes besides the metrics CSV and the resolved scenario."""
+
+    figures: bool = True
+    parquet: bool = True
+
+
+class Scenario(_Section):
+    """A whole experiment (see the module docstring)."""
+
+    name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$")] = "scenario"
+    description: str = ""
+    fish: FishSection = FishSection()
+    fluid: FluidSection = FluidSection()
+    drive: DriveSection
+    schedule: ScheduleSection = ScheduleSection()
+    run: RunSection = RunSection()
+    sweep: SweepSection = SweepSection()
+    outputs: OutputsSection = OutputsSection()
+
+    @model_validator(mode="after")
+    def _consistent(self) -> Scenario:
+        if self.sweep.frequencies_hz is None and self.drive.frequency_hz is None and self.drive.profile_times_s is None:
+            raise ValueError("no drive frequency: set drive.frequency_hz, a drive profile or sweep.frequencies_hz")
+        if self.sweep.frequencies_hz is not None and self.drive.profile_times_s is not None:
+            raise ValueError("sweep.frequencies_hz and a drive profile exclude each other")
+        if self.sweep.forces_n is not None and self.schedule.kind != "constant":
+            raise ValueError("sweep.forces_n sweeps constant forces: it needs schedule.kind = 'constant'")
+        if self.schedule.kind == "constant" and self.schedule.force_n is None and self.sweep.forces_n is None:
+            raise ValueError("a constant schedule needs schedule.force_n (or sweep.forces_n)")
+        return self
+
+    # ------------------------------------------------------------------ derived
+    @property
+    def frequencies_hz(self) -> list[float | None]:
+        """The drive frequencies of the runs (None: the drive's own profile)."""
+        axis = _axis(self.sweep.frequencies_hz)
+        return axis if axis is not None else [self.drive.frequency_hz]
+
+    @property
+    def forces_n(self) -> list[float | None]:
+        """The constant forces of the runs (None: the schedule section decides)."""
+        axis = _axis(self.sweep.forces_n)
+        return axis if axis is not None else [self.schedule.force_n if self.schedule.kind == "constant" else None]
+
+    def resolved(self) -> dict[str, Any]:
+        """Every key with its value, defaults filled in (JSON-ready)."""
+        return self.model_dump(mode="json")
+
+
+def _location(loc: tuple[Any, ...]) -> str:
+    # pydantic adds union-branch and validator tags to loc; keep the user's keys and indices
+    parts = []
+    for p in loc:
+        if isinstance(p, int):
+            parts[-1:] = [f"{parts[-1]}[{p}]"] if parts else [f"[{p}]"]
+        elif p in ("Grid", "list[float]", "function-after") or "[" in str(p) or str(p).startswith("constrained"):
+            continue
+        else:
+            parts.append(str(p))
+    return ".".join(parts) or "(top level)"
+
+
+def _explain(exc: ValidationError, source: str) -> ScenarioError:
+    lines = []
+    for err in exc.errors(include_url=False)[:5]:
+        where = _location(tuple(err.get("loc", ())))
+        msg = err.get("msg", "invalid")
+        if err.get("type") == "extra_forbidden":
+            model = Scenario
+            for key in err["loc"][:-1]:
+                field = model.model_fields.get(key) if isinstance(key, str) else None
+                ann = getattr(field, "annotation", None)
+                model = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+                if model is None:
+                    break
+            allowed = sorted(model.model_fields) if model is not None else []
+            msg = "unknown key" + (f"; allowed keys here: {', '.join(allowed)}" if allowed else "")
+        lines.append(f"{where}: {msg}")
+    more = len(exc.errors()) - 5
+    return ScenarioError(f"{source}: " + "; ".join(lines) + (f" (and {more} more)" if more > 0 else ""))
+
+
+def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
+    """Validate a parsed TOML mapping; ``source`` names it in errors.
+
+    Raises:
+        ScenarioError: anything invalid (file, key path and what is allowed in the message).
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{source}: a scenario must be a table of sections, got {type(data).__name__}")
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as exc:
+        raise _explain(exc, source) from None
+    except (TypeError, ValueError, RecursionError) as exc:  # anything pydantic lets through
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a TOML scenario file.
+
+    Raises:
+        ScenarioError: unreadable file, TOML syntax error, or invalid content.
+    """
+    path = Path(path)
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario file ({exc})") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    return parse_scenario(data, str(path))
