@@ -52,7 +52,12 @@ __all__ = [
     "fish_geometry",
     "default_blueprint",
     "log_trajectory",
+    "open_recording",
+    "close_recording",
+    "find_viewer",
     "read_recording",
+    "read_recording_summary",
+    "render_replay_png",
 ]
 
 DEFAULT_RATE_HZ = 50.0
@@ -73,8 +78,8 @@ _HEAD_PATH_COLOUR = (120, 120, 120)
 _TAIL_PATH_COLOUR = (230, 140, 30)
 _PRELOAD_LOST_COLOUR = (255, 0, 255)
 
-_ARROW_LENGTH = 0.15
-"""Length (m) drawn for the largest fluid force of a run: arrows are scaled to it."""
+_ARROW_LENGTH = 0.1
+"""Length (m) drawn for the 95th-percentile fluid force magnitude of a run."""
 
 
 class OutputPathError(ValueError):
@@ -311,6 +316,52 @@ def _open_stream(path_or_stream):  # -> tuple[RecordingStream, Path | None]
     return rec, path
 
 
+def open_recording(path: str | Path | None = None, *, spawn: bool = False, connect_url: str | None = None):
+    """A ``rerun.RecordingStream`` writing to any of a file, a spawned viewer and a viewer at a URL.
+
+    Args:
+        path: a ``.rrd`` file (checked with :func:`check_output_path` first) or None.
+        spawn: start a local Rerun viewer (the SDK's ``rerun`` executable) and stream to it.
+        connect_url: stream to a running viewer at this gRPC URL (``rerun+http://host:9876/proxy``).
+
+    Raises:
+        OutputPathError: bad ``path``. ValueError: no destination at all.
+    """
+    import rerun as rr
+
+    if path is None and not spawn and connect_url is None:
+        raise ValueError("a recording needs a destination: a .rrd path, spawn=True or a connect_url")
+    checked = None if path is None else check_output_path(path)
+    rec = rr.RecordingStream(APPLICATION_ID)
+    sinks = []
+    if spawn:
+        rr.spawn(connect=False, recording=rec)  # starts the viewer listening on the default port
+        sinks.append(rr.GrpcSink())
+    if connect_url is not None and not (spawn and connect_url == "rerun+http://127.0.0.1:9876/proxy"):
+        sinks.append(rr.GrpcSink(connect_url))
+    if checked is not None:
+        sinks.append(rr.FileSink(checked))
+    rec.set_sinks(*sinks, default_blueprint=default_blueprint())
+    return rec
+
+
+def close_recording(recording) -> None:
+    """Flush a stream from :func:`open_recording` and close its sinks (finalises a .rrd file)."""
+    recording.flush()
+    recording.disconnect()
+
+
+def find_viewer() -> str | None:
+    """Path of the Rerun viewer executable (``rerun``, installed with rerun-sdk), or None."""
+    import shutil
+    import sys
+
+    beside_python = Path(sys.executable).parent / "rerun"
+    if beside_python.is_file() and os.access(beside_python, os.X_OK):
+        return str(beside_python)
+    return shutil.which("rerun")
+
+
 def log_trajectory(
     trajectory: Trajectory,
     fish: FishSpec | FishModel,
@@ -402,7 +453,9 @@ def log_trajectory(
         local = trajectory.fluid_wrench[idx, :, :2]
         world = np.stack([cos * local[..., 0] - sin * local[..., 1], sin * local[..., 0] + cos * local[..., 1]], -1)
         tail_force = trajectory.tail_force[idx]
-        largest = max(float(np.max(np.linalg.norm(world, axis=-1))), float(np.max(np.linalg.norm(tail_force, axis=-1))))
+        # Scale to the 95th percentile, not the maximum: the start-up transient would shrink the rest.
+        magnitudes = np.concatenate([np.linalg.norm(world, axis=-1).ravel(), np.linalg.norm(tail_force, axis=-1)])
+        largest = float(np.percentile(magnitudes, 95))
         force_scale = _ARROW_LENGTH / largest if largest > 0 else 0.0
         rec.log("fish/fluid_force", rr.Arrows2D.from_fields(colors=_FLUID_COLOUR, radii=0.002), static=True)
         send("fish/fluid_force", rr.Arrows2D.columns(origins=geo.body_centre.reshape(k * s, 2),
@@ -486,3 +539,94 @@ def read_recording(path: str | Path) -> dict[str, dict[str, object]]:
         entry["static"] = static.get(entity, {})
         result[entity] = entry
     return result
+
+
+def read_recording_summary(path: str | Path) -> dict[str, object]:
+    """Check that ``path`` is a Rerun recording and summarise it without loading its data.
+
+    Returns:
+        {"application_id": str, "recordings": int, "blueprints": int}.
+
+    Raises:
+        FileNotFoundError: no file. ValueError: not a readable .rrd (Rerun's message).
+    """
+    from rerun.chunk import RrdReader
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"no recording at {str(path)!r}")
+    try:
+        reader = RrdReader(p)
+        recordings, blueprints = reader.recordings(), reader.blueprints()
+    except RuntimeError as exc:  # what rerun's reader raises for undecodable files
+        raise ValueError(str(exc)) from None
+    if not recordings:
+        raise ValueError(f"{str(path)!r} holds no recording (only {len(blueprints)} blueprint(s))")
+    return {"application_id": recordings[0].application_id, "recordings": len(recordings), "blueprints": len(blueprints)}
+
+
+def render_replay_png(path: str | Path, png: str | Path, *, n_frames: int = 3, start: float = 0.0,
+                      series: str = "/series/joint_angle") -> Path:
+    """Draw a recording's fish view at ``n_frames`` evenly spaced samples with matplotlib.
+
+    Everything drawn is read back from the ``.rrd`` (not from the trajectory): top panel the
+    fish outlines, force-coloured legs, fin, fluid arrows and head / tail paths (later frames
+    darker) from simulation time ``start`` (s) to the end; bottom panel the ``series`` entity
+    over time with the frame times marked.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.collections import LineCollection
+
+    data = read_recording(path)
+    times = data["/fish/body"]["sim_time"]
+    if len(times) == 0:
+        raise ValueError(f"{str(path)!r} has no fish geometry to draw")
+    first = int(np.searchsorted(times, start))
+    rows = np.unique(np.linspace(min(first, len(times) - 1), len(times) - 1, max(1, n_frames)).round().astype(int))
+
+    def unpack(packed):
+        packed = np.asarray(packed, dtype=np.uint32)
+        return np.stack([(packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255], -1) / 255.0
+
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(11, 7.5), gridspec_kw={"height_ratios": [3, 1.3]})
+    for name, colour in (("head", "0.5"), ("tail", "tab:orange")):
+        xy = np.asarray(data[f"/fish/path/{name}"]["static"]["LineStrips2D:strips"][0][0])
+        top.plot(xy[:, 0], xy[:, 1], color=colour, lw=1, label=f"{name} path")
+    for n_drawn, r in enumerate(rows):
+        alpha = 0.35 + 0.65 * n_drawn / max(1, len(rows) - 1)
+        body = np.asarray(data["/fish/body"]["LineStrips2D:strips"][r])
+        top.add_collection(LineCollection(body, colors="steelblue", lw=1.2, alpha=alpha))
+        fin = np.asarray(data["/fish/fin"]["LineStrips2D:strips"][r])
+        top.add_collection(LineCollection(fin, colors="navy", lw=3, alpha=alpha))
+        legs = np.asarray(data["/fish/legs"]["LineStrips2D:strips"][r])
+        top.add_collection(LineCollection(legs, colors=unpack(data["/fish/legs"]["LineStrips2D:colors"][r]), lw=2.5))
+        if "/fish/fluid_force" in data:
+            origin = np.asarray(data["/fish/fluid_force"]["Arrows2D:origins"][r])
+            vector = np.asarray(data["/fish/fluid_force"]["Arrows2D:vectors"][r])
+            top.quiver(origin[:, 0], origin[:, 1], vector[:, 0], vector[:, 1], angles="xy", scale_units="xy",
+                       scale=1, color="c", width=0.002, alpha=alpha)
+        top.annotate(f"{times[r]:.2f} s", body[0][0], fontsize=7, color="0.3")
+    top.set_aspect("equal")
+    top.autoscale_view()
+    top.set_xlabel("world x (m)")
+    top.set_ylabel("world y (m)")
+    top.set_title("fishsim replay drawn from the .rrd: legs coloured by spring force (viridis, 0 to f_max; "
+                  "magenta: preload lost), fluid forces cyan", fontsize=9)
+    top.legend(loc="upper left", fontsize=8)
+    values = np.asarray(data[series]["Scalars:scalars"])
+    names = data[series]["static"].get("SeriesLines:names", [[]])[0]
+    for c in range(values.shape[1]):
+        bottom.plot(data[series]["sim_time"], values[:, c], lw=1, label=names[c] if c < len(names) else None)
+    for r in rows:
+        bottom.axvline(times[r], color="0.8", lw=0.8)
+    bottom.set_xlabel("sim_time (s)")
+    bottom.set_ylabel(series.rsplit("/", 1)[-1])
+    bottom.legend(fontsize=7, ncol=4, loc="upper left")
+    fig.tight_layout()
+    out = Path(png)
+    fig.savefig(out, dpi=110)
+    plt.close(fig)
+    return out

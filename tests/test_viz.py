@@ -252,3 +252,36 @@ def test_bad_inputs_are_named(run, tmp_path: Path) -> None:
     with pytest.raises(TypeError, match="Trajectory"):
         viz.log_trajectory({"t": 0}, fm, tmp_path / "c.rrd")
     assert not (tmp_path / "a.rrd").exists() and not (tmp_path / "b.rrd").exists()
+
+
+# ---------------------------------------------------------------------- CLI
+def test_cli_record_then_replay_prints_how_to_open(tmp_path: Path, capsys, monkeypatch) -> None:
+    from fishsim.cli import main
+
+    out = tmp_path / "swim.rrd"
+    assert main(["record", str(out), "--duration", "0.4", "--dt", "4e-3", "--rate", "25"]) == 0
+    assert "recorded 0.4 s (11 samples" in capsys.readouterr().out
+    data = viz.read_recording(out)
+    assert len(data["/series/joint_angle"]["sim_time"]) == 11
+    assert "Modal frequencies" in data["/meta/modes"]["static"]["TextDocument:text"][0][0]
+    assert "angle drive 0.3 sin(2 pi 2.1 t)" in data["/meta/scenario"]["static"]["TextDocument:text"][0][0]
+    monkeypatch.setattr(viz, "find_viewer", lambda: None)
+    assert main(["replay", str(out)]) == 0
+    printed = capsys.readouterr().out
+    assert "no Rerun viewer executable found" in printed and f"rerun {out}" in printed
+
+
+def test_cli_rejects_bad_paths_before_running(tmp_path: Path, capsys) -> None:
+    from fishsim.cli import main
+
+    assert main(["record", str(tmp_path / "missing" / "a.rrd"), "--duration", "100"]) == 1  # fails at once
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("fishsim: error: cannot write recording") and "does not exist" in err and "\n" not in err
+    assert main(["record"]) == 2
+    assert "give OUT.rrd, --spawn or --connect" in capsys.readouterr().err
+    not_rrd = tmp_path / "junk.rrd"
+    not_rrd.write_text("hello")
+    assert main(["replay", str(not_rrd)]) == 1
+    assert "is not a readable Rerun recording" in capsys.readouterr().err
+    assert main(["replay", str(tmp_path / "none.rrd")]) == 1
+    assert "no recording at" in capsys.readouterr().err

@@ -1,0 +1,140 @@
+"""``fishsim record`` and ``fishsim replay``: Rerun recordings of a run and watching them again.
+
+``fishsim record OUT.rrd`` simulates the default fish swimming freely (angle drive near its
+first wet mode, as in tests/test_sim_swim.py) and writes a ``.rrd``; ``--spawn`` / ``--connect``
+stream it to a live viewer as well (or instead, without OUT). The output path is checked
+before the run starts.
+
+``fishsim replay FILE`` opens the recording in the Rerun viewer when one is installed and a
+display is available (``--web`` serves the web viewer instead); otherwise it prints how to
+open the file.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from fishsim.cli import app
+
+_DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
+
+
+def _positive(ctx: click.Context, param: click.Parameter, value):
+    if value is not None and not (value > 0 and value < float("inf")):
+        raise click.BadParameter(f"must be a finite number > 0, got {value}", ctx=ctx, param=param)
+    return value
+
+
+@app.command("record")
+@click.argument("out", required=False, type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--duration", type=float, default=3.0, show_default=True, callback=_positive, help="Simulated time, s.")
+@click.option("--frequency", type=float, default=2.1, show_default=True, callback=_positive,
+              help="Drive frequency, Hz (2.1 Hz: near the default fish's first wet mode).")
+@click.option("--amplitude", type=float, default=0.3, show_default=True, callback=_positive, help="Drive angle amplitude, rad.")
+@click.option("--force", type=float, default=55.0, show_default=True, callback=_positive,
+              help="Internal force on every leg, N.")
+@click.option("--modules", type=int, default=4, show_default=True, help="Number of RAPRPM modules N (>= 1).")
+@click.option("--dt", type=float, default=2e-3, show_default=True, callback=_positive, help="RK4 time step, s.")
+@click.option("--rate", type=float, default=50.0, show_default=True, callback=_positive,
+              help="Logging rate, samples per simulated second.")
+@click.option("--fluid-arrows/--no-fluid-arrows", default=True, show_default=True, help="Draw fluid force arrows.")
+@click.option("--spawn", is_flag=True, help="Also stream to a newly started Rerun viewer.")
+@click.option("--connect", "connect_url", is_flag=False, flag_value=_DEFAULT_URL, default=None,
+              help=f"Also stream to a running viewer at this gRPC URL (flag alone: {_DEFAULT_URL}).")
+def record_command(out: Path | None, duration: float, frequency: float, amplitude: float, force: float,
+                   modules: int, dt: float, rate: float, fluid_arrows: bool, spawn: bool,
+                   connect_url: str | None) -> None:
+    """Simulate the default fish swimming and record it (OUT.rrd and/or a live viewer)."""
+    from fishsim import viz
+    from fishsim.body import build_model, default_fish
+    from fishsim.drive import AngleDrive
+    from fishsim.hydro import FluidSpec
+    from fishsim.modes import ModalAnalysis
+    from fishsim.sim import Simulator
+
+    if out is None and not spawn and connect_url is None:
+        raise click.UsageError("give OUT.rrd, --spawn or --connect (where should the recording go?)")
+    if out is not None:
+        viz.check_output_path(out)  # before the run: a bad path fails now, not after it
+    fish = default_fish(modules, "free")
+    fluid = FluidSpec()
+    drive = AngleDrive(amplitude, frequency)
+    record_every = max(1, int(round(1.0 / (rate * dt))))  # no need to record much faster than we log
+    started = time.perf_counter()
+    trajectory = Simulator(build_model(fish), fluid=fluid, drive=drive, forces=force, dt=dt).run(
+        duration, record_every=record_every)
+    simulated = time.perf_counter() - started
+    modes = ModalAnalysis(fish, head="free", drive="held", fluid=fluid).modes(force).frequencies[:4]
+    scenario = (
+        "# Scenario (fishsim record)\n\n"
+        f"Default fish, N = {modules}, free head, still water (FluidSpec() defaults: {fluid}).\n\n"
+        f"Exact angle drive {amplitude:g} sin(2 pi {frequency:g} t) rad; {force:g} N on every leg; "
+        f"RK4 dt = {dt:g} s, {duration:g} s, record every {record_every} steps; logged at {rate:g} Hz.\n\n"
+        "Modal frequencies: free head, drive joint held, at the straight pose with these forces."
+    )
+    recording = viz.open_recording(out, spawn=spawn, connect_url=connect_url)
+    logged = viz.log_trajectory(trajectory, fish, recording, rate_hz=rate, fluid_arrows=fluid_arrows,
+                                metadata={"scenario": scenario}, modal_frequencies=modes)
+    viz.close_recording(recording)
+    u = trajectory.base_velocity_head[:, 0]
+    late = u[trajectory.t >= trajectory.t[-1] / 2].mean()
+    where = [str(out)] if out is not None else []
+    where += ["spawned viewer"] if spawn else []
+    where += [connect_url] if connect_url is not None else []
+    size = f", {out.stat().st_size / 1e3:.0f} kB" if out is not None else ""
+    click.echo(f"recorded {duration:g} s ({logged.indices.size} samples{size}) to {', '.join(where)}; "
+               f"simulation {simulated:.1f} s wall; mean forward speed over the second half {late:.3f} m/s")
+    if out is not None:
+        click.echo(f"watch it: fishsim replay {out}")
+
+
+def _has_display() -> bool:
+    if sys.platform in ("darwin", "win32"):
+        return True
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def _how_to_open(file: Path) -> str:
+    return (
+        f"To watch {file}:\n"
+        f"  rerun {file}                 # native viewer (installed with rerun-sdk 0.41: pip install 'rerun-sdk>=0.41,<0.42')\n"
+        f"  rerun --web-viewer {file}    # serve the web viewer, then open the printed http://localhost URL\n"
+        f"  or drag the file into https://rerun.io/viewer (use the viewer version matching rerun-sdk 0.41)"
+    )
+
+
+@app.command("replay")
+@click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--web", is_flag=True, help="Serve the web viewer on localhost instead of opening the native one "
+              "(runs until interrupted).")
+@click.option("--print-only", is_flag=True, help="Only print how to open the file.")
+def replay_command(file: Path, web: bool, print_only: bool) -> None:
+    """Open a recording (.rrd) in the Rerun viewer, or say how to open it."""
+    from fishsim import viz
+
+    if not file.is_file():
+        raise click.ClickException(f"no recording at {str(file)!r}")
+    try:
+        viz.read_recording_summary(file)
+    except ValueError as exc:
+        raise click.ClickException(f"{str(file)!r} is not a readable Rerun recording: {exc}") from None
+    viewer = viz.find_viewer()
+    if print_only or viewer is None or (not web and not _has_display()):
+        if not print_only:
+            reason = "no Rerun viewer executable found" if viewer is None else "no display (DISPLAY/WAYLAND_DISPLAY unset)"
+            click.echo(f"not opening a viewer: {reason}.")
+        click.echo(_how_to_open(file))
+        return
+    if web:
+        click.echo(f"serving the web viewer for {file} (Ctrl-C to stop)")
+        subprocess.call([viewer, "--web-viewer", str(file)])
+        return
+    subprocess.Popen([viewer, str(file)], start_new_session=True,
+                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    click.echo(f"opened {file} in the Rerun viewer ({viewer})")
