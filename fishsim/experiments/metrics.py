@@ -18,8 +18,8 @@ Definitions (all over that window [t_start, t_end], a whole number of periods):
 * mean forward speed U = (p(t_end) - p(t_start)) . e / (t_end - t_start), p = the head centre;
   also in body lengths per second (U / total length of the straight fish);
 * tail-beat amplitude A: peak-to-peak lateral excursion of the trailing edge relative to the
-  mean path (the lateral coordinate along e_perp with its straight-line trend in time
-  removed), averaged over the window's periods;
+  mean path (the lateral coordinate along e_perp less its drift, a line through the period
+  means), averaged over the window's periods;
 * Strouhal number St = f A / U (A peak-to-peak; NaN unless U > 0);
 * phase lag of each module angle behind the drive angle from their first Fourier harmonics at
   f, unwrapped along the body (rad, positive = lags the drive); also each harmonic amplitude;
@@ -222,8 +222,13 @@ def compute_metrics(tr: Trajectory, spec: FishSpec, *, fluid=None, rtol: float =
     sel = (t >= a - 1e-12) & (t <= b + 1e-12)
     ts = t[sel]
     lateral = tr.tail_position[sel] @ e_perp
-    trend = np.polyfit(ts, lateral, 1)
-    lateral = lateral - np.polyval(trend, ts)
+    # the mean path's drift: a line through the period means (a least-squares line through the
+    # samples themselves would be biased by the sine's correlation with t)
+    means = np.array([float(_window_integral(ts, lateral, a + k * period, a + (k + 1) * period)) / period
+                      for k in range(n_periods)])
+    if n_periods >= 2:
+        slope = np.polyfit(period * (np.arange(n_periods) + 0.5), means, 1)[0]
+        lateral = lateral - slope * (ts - a)
     ptp = []
     for k in range(n_periods):
         in_k = (ts >= a + k * period - 1e-12) & (ts <= a + (k + 1) * period + 1e-12)

@@ -1,0 +1,89 @@
+"""``fishsim run SCENARIO`` (a sweep or a single run into a results folder) and
+``fishsim plan SCENARIO`` (the matched internal-force schedule for a drive-frequency profile)."""
+
+from __future__ import annotations
+
+import csv
+from pathlib import Path
+
+import click
+import numpy as np
+
+from fishsim.cli import app
+from fishsim.scenario import ScenarioError, load_scenario
+
+
+@app.command("run")
+@click.argument("scenario_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Results folder (default results/<scenario name>).")
+@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
+              help="Local worker processes.")
+@click.option("--resume", is_flag=True, help="Continue an interrupted sweep in --out, skipping finished runs.")
+def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume: bool) -> None:
+    """Run SCENARIO_FILE: metrics table (CSV, Parquet), resolved scenario and figures."""
+    from tqdm import tqdm
+
+    from fishsim.experiments.sweep import ProcessExecutor, SerialExecutor, run_sweep
+    from fishsim.plots_experiments import write_sweep_figures
+
+    scenario = load_scenario(scenario_file)
+    out = out_dir if out_dir is not None else Path("results") / scenario.name
+    executor = SerialExecutor() if workers == 1 else ProcessExecutor(workers)
+    with tqdm(desc=scenario.name, unit="run") as bar:
+        def progress(done: int, total: int) -> None:
+            bar.total = total
+            bar.n = done
+            bar.refresh()
+
+        result = run_sweep(scenario, out, executor=executor, resume=resume, progress=progress)
+    figures = []
+    if scenario.outputs.figures:
+        head = scenario.fish.head
+        drive = "held" if scenario.drive.kind == "angle" else "free"
+        figures = write_sweep_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head, drive)
+    failed = sum(1 for r in result.rows if r["status"] != "ok")
+    click.echo(f"{len(result.rows)} rows ({result.n_ran} runs ran, {result.n_skipped} resumed, {failed} failed) "
+               f"-> {result.csv_path}")
+    for p in figures:
+        click.echo(f"figure: {p}")
+
+
+@app.command("plan")
+@click.argument("scenario_file", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the plan as CSV here.")
+def plan_command(scenario_file: Path, csv_path: Path | None) -> None:
+    """Print the internal forces that put the first wet mode on each drive frequency.
+
+    The frequencies are the drive profile's, or sweep.frequencies_hz, or drive.frequency_hz.
+    """
+    from fishsim.modes import FrequencyOutOfBandError, plan_forces
+
+    scenario = load_scenario(scenario_file)
+    drive = scenario.drive
+    if drive.profile_times_s is not None:
+        times, freqs = list(drive.profile_times_s), list(drive.profile_frequencies_hz)
+    else:
+        freqs = [f for f in scenario.frequencies_hz if f is not None]
+        times = [float("nan")] * len(freqs)
+    head = scenario.fish.head
+    held = "held" if drive.kind == "angle" else "free"
+    try:
+        table = plan_forces(scenario.fish.spec(), freqs, head=head, drive=held, fluid=scenario.fluid.spec(),
+                            profile=scenario.schedule.profile)
+    except FrequencyOutOfBandError as exc:
+        raise ScenarioError(f"{scenario_file}: {exc}") from None
+    n = scenario.fish.n_modules
+    header = ["time_s", "frequency_hz"] + [f"module_{j}_force_n" for j in range(1, n + 1)]
+    rows = [[t, f, *np.asarray(forces)[:, 0].tolist()] for t, f, forces in zip(times, freqs, table)]
+    click.echo("  ".join(f"{h:>16}" for h in header))
+    for r in rows:
+        click.echo("  ".join(f"{v:16.6g}" for v in r))
+    if csv_path is not None:
+        csv_path.parent.mkdir(parents=True, exist_ok=True)
+        with csv_path.open("w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            w.writerows(rows)
+        click.echo(f"plan: {csv_path}")

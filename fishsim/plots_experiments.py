@@ -1,0 +1,105 @@
+"""Figures of a sweep: speed and cost-of-transport heat maps over (drive frequency, internal
+force) with the linear first-mode curve of :mod:`fishsim.modes` overlaid, and resonance curves
+(speed against frequency, one line per force). matplotlib's object API on the Agg canvas.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from numpy.typing import NDArray
+
+__all__ = ["grid_from_rows", "first_mode_curve", "write_sweep_figures"]
+
+
+def grid_from_rows(rows: list[dict[str, Any]], key: str) -> tuple[NDArray, NDArray, NDArray]:
+    """(frequencies (F,) Hz, forces (G,) N, values (F, G)) of metric ``key`` from sweep rows
+    (NaN where a run failed or is missing)."""
+    freqs = np.array(sorted({float(r["frequency_hz"]) for r in rows}))
+    forces = np.array(sorted({float(r["force_n"]) for r in rows}))
+    grid = np.full((freqs.size, forces.size), np.nan)
+    for r in rows:
+        value = r.get(key)
+        if value is None or value == "":
+            continue
+        i = int(np.searchsorted(freqs, float(r["frequency_hz"])))
+        j = int(np.searchsorted(forces, float(r["force_n"])))
+        grid[i, j] = float(value)
+    return freqs, forces, grid
+
+
+def first_mode_curve(spec, fluid, head: str, drive: str, num: int = 60) -> tuple[NDArray, NDArray]:
+    """(frequencies (num,) Hz, uniform forces (num,) N) at which the first wet mode equals the
+    frequency, over the whole tunable band (fishsim.modes, linearised at the straight pose)."""
+    from fishsim.modes import ModalAnalysis
+
+    analysis = ModalAnalysis(spec, head, drive, fluid)
+    band = analysis.band()
+    freqs = np.linspace(band.low, band.high, num)
+    return freqs, np.array([analysis.match(f).parameter for f in freqs])
+
+
+def _heatmap(path: Path, freqs, forces, values, title: str, label: str, curve, cmap: str) -> None:
+    fig = Figure(figsize=(6.4, 4.8))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    mesh = ax.pcolormesh(freqs, forces, values.T, shading="nearest", cmap=cmap)
+    fig.colorbar(mesh, ax=ax, label=label)
+    ax.plot(curve[0], curve[1], "w--", lw=2, label="first wet mode = drive frequency (linear)")
+    best = np.nanargmax(values, axis=1) if "speed" in label else np.nanargmin(values, axis=1)
+    ok = np.any(np.isfinite(values), axis=1)
+    ax.plot(freqs[ok], forces[best[ok]], "k^", ms=8, label="best force per frequency")
+    ax.set_xlim(freqs.min() - 0.5 * _step(freqs), freqs.max() + 0.5 * _step(freqs))
+    ax.set_ylim(forces.min() - 0.5 * _step(forces), forces.max() + 0.5 * _step(forces))
+    ax.set_xlabel("drive frequency (Hz)")
+    ax.set_ylabel("internal force per leg (N)")
+    ax.set_title(title)
+    ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def _step(axis: NDArray) -> float:
+    return float(np.min(np.diff(axis))) if axis.size > 1 else 1.0
+
+
+def write_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path, spec, fluid, head: str,
+                        drive: str) -> list[Path]:
+    """Write speed_heatmap.png, cost_of_transport_heatmap.png and resonance_curves.png.
+
+    Returns the written paths (heat maps need at least 2 frequencies and 2 forces).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    freqs, forces, speed = grid_from_rows(rows, "mean_speed_m_s")
+    _, _, cot = grid_from_rows(rows, "cost_of_transport_j_kg_m")
+    paths: list[Path] = []
+    if freqs.size >= 2 and forces.size >= 2:
+        curve = first_mode_curve(spec, fluid, head, drive)
+        p = out / "speed_heatmap.png"
+        _heatmap(p, freqs, forces, speed, "Mean forward speed", "mean forward speed (m/s)", curve, "viridis")
+        paths.append(p)
+        p = out / "cost_of_transport_heatmap.png"
+        _heatmap(p, freqs, forces, cot, "Cost of transport (lower is better)",
+                 "cost of transport (J/(kg m))", curve, "magma_r")
+        paths.append(p)
+    fig = Figure(figsize=(6.4, 4.8))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for j, force in enumerate(forces):
+        ax.plot(freqs, speed[:, j], "o-", label=f"{force:g} N")
+    ax.set_xlabel("drive frequency (Hz)")
+    ax.set_ylabel("mean forward speed (m/s)")
+    ax.set_title("Resonance curves (one line per internal force)")
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.legend(fontsize=8, title="internal force")
+    fig.tight_layout()
+    p = out / "resonance_curves.png"
+    fig.savefig(p, dpi=110)
+    paths.append(p)
+    return paths
+
