@@ -1,0 +1,83 @@
+"""Scenario files: the shipped ones load, bad ones give ScenarioError naming file, key, allowed."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from fishsim.experiments.sweep import plan_runs
+from fishsim.scenario import ScenarioError, load_scenario, parse_scenario
+
+SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
+GOOD = {"drive": {"kind": "angle", "amplitude_deg": 17.2, "frequency_hz": 2.1}, "schedule": {"force_n": 55.0}}
+
+
+def test_resonance_sweep_scenario_covers_the_tunable_band() -> None:
+    """5 x 5 grid: 1.8-2.5 Hz inside the free/held band (1.72-2.57 Hz), 10-100 N the force range."""
+    s = load_scenario(SCENARIOS / "resonance_sweep.toml")
+    assert s.frequencies_hz == pytest.approx([1.8, 1.975, 2.15, 2.325, 2.5])
+    assert s.forces_n == pytest.approx([10.0, 32.5, 55.0, 77.5, 100.0])
+    assert len(plan_runs(s)) == 25
+    assert s.drive.amplitude == pytest.approx(math.radians(17.2))
+    resolved = s.resolved()
+    assert resolved["run"]["integrator"] == "rk4" and resolved["fluid"]["skin_friction_coefficient"] == 0.02
+
+
+def test_unknown_key_names_file_key_and_allowed_keys(tmp_path: Path) -> None:
+    f = tmp_path / "bad.toml"
+    f.write_text('[drive]\nkind = "angle"\namplitude_deg = 10\nfrequency_hz = 2\n[run]\nduration = 3\n')
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(f)
+    msg = str(info.value)
+    assert str(f) in msg and "run.duration" in msg and "unknown key" in msg and "duration_s" in msg
+
+
+def test_amplitude_without_unit_and_wrong_types_are_rejected() -> None:
+    with pytest.raises(ScenarioError, match=r"drive\.amplitude: unknown key.*amplitude_deg"):
+        parse_scenario({"drive": {"amplitude": 0.3, "frequency_hz": 2.0}}, "x.toml")
+    with pytest.raises(ScenarioError, match=r"exactly one of amplitude_deg or amplitude_rad"):
+        parse_scenario({"drive": {"amplitude_deg": 10, "amplitude_rad": 0.2, "frequency_hz": 2.0}}, "x.toml")
+    with pytest.raises(ScenarioError, match=r"x\.toml: run\.dt_s"):
+        parse_scenario({**GOOD, "run": {"dt_s": "fast"}}, "x.toml")
+    with pytest.raises(ScenarioError, match=r"sweep\.frequencies_hz"):
+        parse_scenario({**GOOD, "sweep": {"frequencies_hz": {"start": 2, "stop": 1, "num": 3}}}, "x.toml")
+
+
+def test_matched_schedule_outside_the_band_names_the_band() -> None:
+    s = parse_scenario({"drive": {"amplitude_deg": 10, "frequency_hz": 4.0}, "schedule": {"kind": "matched"}})
+    with pytest.raises(ScenarioError, match=r"outside the tunable band \[1\.72.*, 2\.57.*\] Hz"):
+        plan_runs(s)
+
+
+def test_bad_toml_and_missing_file(tmp_path: Path) -> None:
+    f = tmp_path / "broken.toml"
+    f.write_text("[drive\n")
+    with pytest.raises(ScenarioError, match="not valid TOML"):
+        load_scenario(f)
+    with pytest.raises(ScenarioError, match="cannot read"):
+        load_scenario(tmp_path / "missing.toml")
+
+
+_values = st.recursive(
+    st.none() | st.booleans() | st.integers(-10**6, 10**6) | st.floats(allow_nan=True) | st.text(max_size=8),
+    lambda inner: st.lists(inner, max_size=4) | st.dictionaries(st.text(max_size=12), inner, max_size=4),
+    max_leaves=12,
+)
+_keys = st.sampled_from(["fish", "fluid", "drive", "schedule", "run", "sweep", "outputs", "name", "bogus"])
+_subkeys = st.sampled_from(["n_modules", "scale", "head", "kind", "amplitude_deg", "amplitude_rad", "frequency_hz",
+                            "force_n", "duration_s", "dt_s", "frequencies_hz", "forces_n", "start", "num", "zz"])
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.dictionaries(_keys, st.dictionaries(_subkeys, _values, max_size=5) | _values, max_size=6))
+def test_random_malformed_scenarios_only_raise_scenario_error(data: dict) -> None:
+    """Random (mostly malformed) tables: the loader returns a Scenario or raises ScenarioError,
+    never anything else."""
+    try:
+        parse_scenario(data, "random.toml")
+    except ScenarioError as exc:
+        assert str(exc).startswith("random.toml")
