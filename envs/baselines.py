@@ -1,0 +1,154 @@
+"""Scripted baseline policies for ``fishsim/StiffnessScheduling-v0``.
+
+A policy maps an observation to an action; ``reset(seed)`` is called at the start of every
+episode. All three use the env only to read its layout and force range at construction:
+
+* :class:`FixedForce`: one constant internal force on every module (default: the force that
+  matches the middle of the drive-frequency band, i.e. the best single force for a drive that
+  stays at the band's centre).
+* :class:`RandomForce`: uniform random commands in [-1, 1], seeded.
+* :class:`MatchedForce`: the off-line plan of :mod:`fishsim.modes` applied on-line: the forces
+  that put the first wet mode (head free, drive held) on the *observed* drive frequency.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import gymnasium as gym
+import numpy as np
+from numpy.typing import NDArray
+
+from envs.stiffness_scheduling import StiffnessSchedulingEnv
+
+__all__ = ["Policy", "FixedForce", "RandomForce", "MatchedForce", "BASELINES"]
+
+
+class Policy(Protocol):
+    """observation (float32 (3N + 8,)) -> action (float32 (N,) in [-1, 1])."""
+
+    name: str
+
+    def reset(self, seed: int | None = None) -> None: ...
+
+    def __call__(self, observation: NDArray[np.float32]) -> NDArray[np.float32]: ...
+
+
+def _unwrap(env: gym.Env) -> StiffnessSchedulingEnv:
+    base = env.unwrapped
+    if not isinstance(base, StiffnessSchedulingEnv):
+        raise TypeError(f"expected a StiffnessSchedulingEnv (or a wrapper of one), got {type(base).__name__}")
+    return base
+
+
+class FixedForce:
+    """The same internal force on every module for the whole episode.
+
+    Args:
+        env: the env (or a wrapper of it).
+        force: internal force, N, inside the driver range; None (default) is the force matched to
+            the centre of the env's drive-frequency band (``ModalAnalysis.match``).
+    """
+
+    name = "FixedForce"
+
+    def __init__(self, env: gym.Env, force: float | None = None) -> None:
+        base = _unwrap(env)
+        if force is None:
+            lo, hi = base.frequency_band
+            force = float(base.modal_analysis.match(0.5 * (lo + hi)).forces.mean())
+        if not base.force_min <= float(force) <= base.force_max:
+            raise ValueError(f"force must lie in the driver range [{base.force_min:g}, {base.force_max:g}] N, "
+                             f"got {force!r}")
+        self.force = float(force)
+        self._action = np.full(base.n_modules, base.force_to_action(self.force), dtype=np.float32)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Nothing to reset."""
+
+    def __call__(self, observation: NDArray[np.float32]) -> NDArray[np.float32]:
+        return self._action.copy()
+
+
+class RandomForce:
+    """Independent uniform random commands in [-1, 1] every step (seeded by ``reset(seed)``)."""
+
+    name = "RandomForce"
+
+    def __init__(self, env: gym.Env, seed: int | None = None) -> None:
+        self.n_modules = _unwrap(env).n_modules
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self, seed: int | None = None) -> None:
+        """Reseed (when a seed is given)."""
+        if seed is not None:
+            self.rng = np.random.default_rng(seed)
+
+    def __call__(self, observation: NDArray[np.float32]) -> NDArray[np.float32]:
+        return self.rng.uniform(-1.0, 1.0, self.n_modules).astype(np.float32)
+
+
+class MatchedForce:
+    """Forces that put the first wet mode on the observed drive frequency (uniform profile).
+
+    The frequency is read from the observation (so observation noise reaches it), clamped into
+    the fish's tunable band (outside it the nearest band edge is the best one can do) and
+    rounded to ``resolution`` Hz; matches are cached per rounded frequency.
+
+    Preload floor: near the bottom of the band the matched force is so low that the legs go
+    slack while the body bends (the episode then terminates with ``"preload_lost"``). The
+    policy never commands less than :attr:`force_floor`, the smallest internal force whose legs
+    keep F_i >= 0 at module angles up to +-``preload_angle`` (exact spring law of
+    ``fishsim.raprpm``: F_i(q) = f - k' (|l_i(q)| - |l_i(0)|)). For the default fish and drive
+    the modules bend up to about 0.14 rad, where the floor is 12.1 N, and the simulation loses
+    the preload between 10 and 15 N.
+
+    Args:
+        env: the env (or a wrapper of it).
+        resolution: cache resolution of the drive frequency, Hz (> 0).
+        preload_angle: module angle amplitude the preload must survive, rad (>= 0; 0 disables
+            the floor).
+    """
+
+    name = "MatchedForce"
+
+    def __init__(self, env: gym.Env, resolution: float = 1e-3, preload_angle: float = 0.15) -> None:
+        base = _unwrap(env)
+        if not resolution > 0:
+            raise ValueError(f"resolution must be > 0 Hz, got {resolution!r}")
+        if not (0.0 <= preload_angle < float(base.angle_limit.min())):
+            raise ValueError(f"preload_angle must lie in [0, {float(base.angle_limit.min()):.4g}) rad "
+                             f"(the modules' valid range), got {preload_angle!r}")
+        self.resolution = float(resolution)
+        stack = base.fish.module_stack
+        zero = np.zeros((base.n_modules, 2))
+        slack = max(float(np.max(-stack.torque_and_leg_force(np.full(base.n_modules, sign * preload_angle), zero)[1]))
+                    for sign in (1.0, -1.0))
+        self.force_floor = max(slack, base.force_min)
+        """Lowest commanded internal force, N."""
+        self.analysis = base.modal_analysis
+        self.band = base.tunable_band
+        self._frequency_index = base.observation_layout["drive_frequency"].start
+        self._to_action = base.force_to_action
+        self._cache: dict[int, NDArray[np.float32]] = {}
+
+    def reset(self, seed: int | None = None) -> None:
+        """Nothing to reset (the cache holds for the fish)."""
+
+    def action_for(self, frequency: float) -> NDArray[np.float32]:
+        """The matched action for a drive frequency (Hz)."""
+        key = int(round(float(frequency) / self.resolution))
+        action = self._cache.get(key)
+        if action is None:
+            f = min(max(key * self.resolution, self.band.low), self.band.high)
+            forces = np.maximum(self.analysis.match(f).forces.mean(axis=1), self.force_floor)  # (N,)
+            action = np.clip(self._to_action(forces), -1.0, 1.0).astype(np.float32)
+            self._cache[key] = action
+        return action.copy()
+
+    def __call__(self, observation: NDArray[np.float32]) -> NDArray[np.float32]:
+        return self.action_for(float(observation[self._frequency_index]))
+
+
+BASELINES = {"fixed": FixedForce, "random": RandomForce, "matched": MatchedForce}
+"""Policy name (as in ``fishsim evaluate --policy``) -> class."""
