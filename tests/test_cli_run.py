@@ -106,3 +106,32 @@ def test_bad_scenario_is_one_line_error(tmp_path: Path, capsys) -> None:
     assert main(["run", str(f), "--out", str(tmp_path / "x")]) == 1
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "drive.what: unknown key" in err
+
+
+def test_run_records_best_and_worst_runs(tmp_path: Path) -> None:
+    """The results folder gets best_run.rrd / worst_run.rrd: the runs of highest and lowest mean
+    speed in the table, re-simulated in full, with the run identity and the resolved scenario
+    as static metadata."""
+    from fishsim.viz import read_recording
+
+    out = tmp_path / "out"
+    assert main(["run", str(_write(tmp_path, figures=False)), "--out", str(out), "--workers", "1"]) == 0
+    rows = list(csv.DictReader((out / "metrics.csv").open()))
+    speeds = {int(r["run"]): float(r["mean_speed_m_s"]) for r in rows}
+    for which, run in (("best", max(speeds, key=speeds.get)), ("worst", min(speeds, key=speeds.get))):
+        rec = read_recording(out / f"{which}_run.rrd")
+        text = rec["/meta/sweep_run"]["static"]["TextDocument:text"][0][0]
+        assert json.loads(text.strip("`").removeprefix("json"))["run"] == run
+        assert "/series/motion/forward_speed" in rec and "/fish/legs" in rec
+        scenario = json.loads(rec["/meta/scenario"]["static"]["TextDocument:text"][0][0].strip("`").removeprefix("json"))
+        assert scenario == json.loads((out / "resolved_scenario.json").read_text())
+
+
+def test_run_checks_recording_path_before_running(tmp_path: Path, capsys) -> None:
+    """An unwritable --rrd path fails before any run starts: one line, exit 1, nothing ran."""
+    out = tmp_path / "out"
+    code = main(["run", str(_write(tmp_path)), "--out", str(out), "--rrd", str(tmp_path / "missing" / "x.rrd")])
+    assert code == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "x.rrd" in err[0]
+    assert not (out / "runs").exists()

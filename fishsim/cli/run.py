@@ -20,15 +20,30 @@ from fishsim.scenario import ScenarioError, load_scenario
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
               help="Local worker processes.")
 @click.option("--resume", is_flag=True, help="Continue an interrupted sweep in --out, skipping finished runs.")
-def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume: bool) -> None:
-    """Run SCENARIO_FILE: metrics table (CSV, Parquet), resolved scenario and figures."""
+@click.option("--rrd", "rrd_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Rerun recording of the fastest run (default <out>/best_run.rrd; the slowest run of a "
+                   "sweep goes beside it as worst_run.rrd).")
+@click.option("--no-rrd", is_flag=True, help="Write no Rerun recording.")
+def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume: bool,
+                rrd_path: Path | None, no_rrd: bool) -> None:
+    """Run SCENARIO_FILE: metrics table (CSV, Parquet), resolved scenario, figures and .rrd."""
     from tqdm import tqdm
 
     from fishsim.experiments.sweep import ProcessExecutor, SerialExecutor, run_sweep
     from fishsim.plots_experiments import write_sweep_figures
+    from fishsim.viz import check_output_path
 
     scenario = load_scenario(scenario_file)
     out = out_dir if out_dir is not None else Path("results") / scenario.name
+    recordings: dict[str, Path] = {}
+    if not no_rrd:
+        # check the recording paths before any run starts, so a bad path loses nothing
+        best = rrd_path if rrd_path is not None else out / "best_run.rrd"
+        if rrd_path is None:
+            out.mkdir(parents=True, exist_ok=True)
+        recordings = {"best": check_output_path(best)}
+        if len(scenario.frequencies_hz) * len(scenario.forces_n) > 1:
+            recordings["worst"] = check_output_path(best.with_name("worst_run.rrd"))
     executor = SerialExecutor() if workers == 1 else ProcessExecutor(workers)
     with tqdm(desc=scenario.name, unit="run") as bar:
         def progress(done: int, total: int) -> None:
@@ -47,6 +62,32 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
                f"-> {result.csv_path}")
     for p in figures:
         click.echo(f"figure: {p}")
+    _record_extremes(scenario, result.rows, recordings)
+
+
+def _record_extremes(scenario, rows, recordings: dict[str, Path]) -> None:
+    """Re-simulate the fastest (and slowest) run in full and write its Rerun recording."""
+    if not recordings:
+        return
+    import json
+
+    from fishsim.experiments.sweep import extreme_runs, simulate_point
+    from fishsim.viz import log_trajectory
+
+    points = extreme_runs(scenario, rows)
+    for which, path in recordings.items():
+        point = points.get(which)
+        if point is None:
+            click.echo(f"no finished run to record as {which} run")
+            continue
+        traj = simulate_point(scenario, point)
+        meta = {
+            "sweep_run": "```json\n" + json.dumps({"which": which, "run": point.index, "frequency_hz": point.frequency_hz,
+                                                    "force_n": point.force_n}, indent=2) + "\n```",
+            "scenario": "```json\n" + json.dumps(scenario.resolved(), indent=2) + "\n```",
+        }
+        log_trajectory(traj, scenario.fish.spec(), path, metadata=meta)
+        click.echo(f"recording ({which} run {point.index}): {path}")
 
 
 @app.command("plan")

@@ -101,22 +101,33 @@ def _slice(tr, a: float, b: float):
     return dataclasses.replace(tr, **arrays)
 
 
+def simulate_point(scenario: Scenario, point: RunPoint):
+    """Simulate one run of the scenario and return its full ``fishsim.sim.Trajectory``.
+
+    Raises:
+        fishsim.sim.SimulationError: the run diverged or left a module's valid range.
+    """
+    from fishsim.sim import Simulator
+
+    sim = Simulator(scenario.fish.spec(), fluid=scenario.fluid.spec(), drive=scenario.drive.build(point.frequency_hz),
+                    forces=_schedule(scenario, point), dt=scenario.run.dt_s, integrator=scenario.run.integrator)
+    return sim.run(scenario.run.duration_s, record_every=scenario.run.record_every)
+
+
 def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
     """Simulate one run and reduce it to metric rows (one per constant-frequency stretch).
 
     A run that fails (diverges, leaves a module's angle range, too short for the metrics) gives
     one row with ``status`` = the error message and NaN metrics, so a sweep goes on.
     """
-    from fishsim.sim import SimulationError, Simulator
+    from fishsim.sim import SimulationError
 
     spec = scenario.fish.spec()
     fluid = scenario.fluid.spec()
     base = {"run": point.index, "frequency_hz": point.frequency_hz if point.frequency_hz is not None else math.nan,
             "force_n": point.force_n if point.force_n is not None else math.nan}
     try:
-        sim = Simulator(spec, fluid=fluid, drive=scenario.drive.build(point.frequency_hz),
-                        forces=_schedule(scenario, point), dt=scenario.run.dt_s, integrator=scenario.run.integrator)
-        tr = sim.run(scenario.run.duration_s, record_every=scenario.run.record_every)
+        tr = simulate_point(scenario, point)
         rows = []
         for k, (a, b) in enumerate(_segments(tr)):
             piece = tr if a == float(tr.t[0]) and b == float(tr.t[-1]) else _slice(tr, a, b)
@@ -127,6 +138,20 @@ def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
         return rows
     except (SimulationError, MetricsError) as exc:
         return [{**base, "segment": 0, "segment_start_s": 0.0, "status": f"failed: {exc}"}]
+
+
+def extreme_runs(scenario: Scenario, rows: list[dict[str, Any]], key: str = "mean_speed_m_s") -> dict[str, RunPoint]:
+    """{"best": ..., "worst": ...} run points by the run-mean of ``key`` over the finished rows."""
+    by_run: dict[int, list[float]] = {}
+    for r in rows:
+        value = float(r.get(key, math.nan))
+        if r.get("status") == "ok" and math.isfinite(value):
+            by_run.setdefault(int(r["run"]), []).append(value)
+    if not by_run:
+        return {}
+    means = {run: float(np.mean(v)) for run, v in by_run.items()}
+    points = {p.index: p for p in plan_runs(scenario)}
+    return {"best": points[max(means, key=means.get)], "worst": points[min(means, key=means.get)]}
 
 
 # ---------------------------------------------------------------------- executors
