@@ -261,3 +261,15 @@ def test_render_rgb_array(fish_model) -> None:
         env.step(np.zeros(4, dtype=np.float32))
     assert not np.array_equal(first, env.render())
     env.close()
+
+
+def test_cli_evaluate(capsys) -> None:
+    """``fishsim evaluate`` prints the table; bad values end as one line with a non-zero exit."""
+    from fishsim.cli import main
+
+    assert main(["evaluate", "--episodes", "1", "--duration", "0.3", "--policy", "fixed"]) == 0
+    out = capsys.readouterr().out
+    assert "FixedForce" in out and "MatchedForce" not in out
+    assert main(["evaluate", "--duration", "0.25"]) == 1  # not a whole number of 0.1 s steps
+    err = capsys.readouterr().err
+    assert err.startswith("fishsim: error:") and "control_period" in err and err.count("\n") == 1

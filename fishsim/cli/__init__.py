@@ -59,6 +59,7 @@ def _one_line(text: str) -> str:
 from fishsim.cli import module as _module  # noqa: E402,F401
 from fishsim.cli import run as _run  # noqa: E402,F401
 from fishsim.cli import replay as _replay  # noqa: E402,F401
+from fishsim.cli import evaluate as _evaluate  # noqa: E402,F401
 
 
 if __name__ == "__main__":  # pragma: no cover
