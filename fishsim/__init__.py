@@ -1,15 +1,26 @@
 """fishsim: a serial-chain robotic fish simulator built from RAPRPM variable-stiffness modules.
 
 The library is organised one concern per module (see ``shared/DESIGN.md``):
-``raprpm`` (one module's exact stiffness model), ``body`` (fish spec and Pinocchio model),
-``drive`` (head drive), ``sim`` (the simulator), ``design`` (the paper's geometric design
-problem), ``plots`` (figures), ``cli`` (the ``fishsim`` command).
+``raprpm`` (one module's exact stiffness model), ``design`` (the paper's geometric design
+problem), ``body`` (fish spec and Pinocchio model), ``hydro`` (fluid forces), ``drive`` (head
+drive), ``schedule`` (internal-force schedules and linear drivers), ``modes`` (wet modal
+analysis and force matching), ``sim`` (the simulator), ``scenario`` and ``experiments``
+(scenario files, sweeps, metrics), ``viz`` (Rerun recordings), ``plots`` and
+``plots_experiments`` (figures), ``cli`` (the ``fishsim`` command).
+
+``import fishsim`` also registers the Gymnasium environments of the top-level ``envs``
+package by name (``fishsim/StiffnessScheduling-v0``) without importing it.
 """
 
-from fishsim.body import FishSpec, build_model, default_fish
-from fishsim.drive import AngleDrive, FrequencyProfile, PDServo, TorqueDrive
-from fishsim.raprpm import ModuleGeometry, ModuleStack, paper_check_module
-from fishsim.sim import FishDynamics, SimulationError, Simulator, Trajectory, load_trajectory
+__version__ = "0.1.0"
+
+from fishsim.body import FishSpec, build_model, default_fish  # noqa: E402
+from fishsim.drive import AngleDrive, FrequencyProfile, PDServo, TorqueDrive  # noqa: E402
+from fishsim.raprpm import ModuleGeometry, ModuleStack, paper_check_module  # noqa: E402
+from fishsim.registration import register_envs  # noqa: E402
+from fishsim.sim import FishDynamics, SimulationError, Simulator, Trajectory, load_trajectory  # noqa: E402
+
+register_envs()
 
 __all__ = [
     "ModuleGeometry", "ModuleStack", "paper_check_module", "__version__",
@@ -17,4 +28,3 @@ __all__ = [
     "AngleDrive", "FrequencyProfile", "PDServo", "TorqueDrive",
     "FishDynamics", "SimulationError", "Simulator", "Trajectory", "load_trajectory",
 ]
-__version__ = "0.1.0"

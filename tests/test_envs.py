@@ -40,16 +40,16 @@ def test_check_env_passes_without_warnings() -> None:
     env.close()
 
 
-def test_make_by_id_and_by_module_prefix_without_importing_envs() -> None:
-    """gym.make works after ``import envs``; in a fresh interpreter "envs:<id>" imports it, and
-    importing the library (fishsim, its CLI) never imports envs."""
+def test_make_by_id_after_import_fishsim_without_importing_envs() -> None:
+    """gym.make works after ``import envs``; in a fresh interpreter it works after ``import
+    fishsim`` alone, and importing the library (fishsim, its CLI) never imports envs."""
     env = gym.make(ENV_ID, episode_duration=0.2)
     assert isinstance(env.unwrapped, StiffnessSchedulingEnv)
     env.close()
     code = (
         "import sys, fishsim, fishsim.cli, gymnasium as gym\n"
         "assert 'envs' not in sys.modules, 'the library imported envs'\n"
-        f"env = gym.make('envs:{ENV_ID}', episode_duration=0.2)\n"
+        f"env = gym.make('{ENV_ID}', episode_duration=0.2)\n"
         "obs, _ = env.reset(seed=0); print(obs.shape)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=120,
