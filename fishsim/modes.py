@@ -31,6 +31,12 @@ module get the same force (that balances the module at q = 0, eq. 15). Profile r
 * an array of weights w_j in (0, 1]: f_j = f_min + s w_j (f_max - f_min), one scalar s in
   [0, 1] (e.g. stiffer towards the head).
 
+A ``detuning`` r (default 1) places the first mode at f_drive / r instead of on f_drive: the
+drive then runs at r times the undamped first mode. Fluid damping is strong (the damped
+response of a linear oscillator peaks at omega_n sqrt(1 - 2 zeta^2) < omega_n), so the
+speed-optimal body is stiffer than the undamped match; for the default fish the measured
+speed-optimal forces put the drive near 0.9 of the linear first mode (see the README).
+
 The first frequency grows monotonically with each rule's scalar (K_a is linear in f with a
 positive slope for a tunable module), so the scalar is found by bracketed root finding
 (scipy.optimize.brentq). A drive frequency outside the band is a :class:`FrequencyOutOfBandError`
@@ -144,7 +150,8 @@ class MatchResult:
         success: True when the root finder converged to ``first_frequency == drive_frequency``.
         message: what happened.
         forces: (N, 2) leg internal forces, N.
-        drive_frequency: the target, Hz.
+        drive_frequency: the drive frequency, Hz.
+        target_frequency: where the first mode was placed, drive_frequency / detuning, Hz.
         first_frequency: the first elastic frequency with ``forces``, Hz.
         stiffness: (N,) module stiffness at q = 0 with ``forces``, N m/rad.
         parameter: the profile's scalar (f in N for uniform, K* in N m/rad for
@@ -157,6 +164,7 @@ class MatchResult:
     message: str
     forces: NDArray[np.float64]
     drive_frequency: float
+    target_frequency: float
     first_frequency: float
     stiffness: NDArray[np.float64]
     parameter: float
@@ -272,12 +280,17 @@ class ModalAnalysis:
                     f_min, f_max, self.head, self.drive, name)
 
     def match(self, drive_frequency: float, profile: Profile | ArrayLike = "uniform",
-              xtol: float = 1e-10) -> MatchResult:
-        """Forces placing the first elastic mode on ``drive_frequency`` (Hz); see module docstring.
+              detuning: float = 1.0, xtol: float = 1e-10) -> MatchResult:
+        """Forces placing the first elastic mode on ``drive_frequency / detuning`` (Hz).
+
+        Args:
+            drive_frequency: Hz (> 0).
+            profile: "uniform", "equal_stiffness" or N weights in (0, 1] (module docstring).
+            detuning: r > 0, the drive frequency over the first mode (1: exact match).
 
         Raises:
-            FrequencyOutOfBandError: the frequency is outside the band (message names it).
-            ValueError: a non-finite or non-positive frequency, or an invalid profile.
+            FrequencyOutOfBandError: the target frequency is outside the band (names it).
+            ValueError: a non-finite or non-positive frequency or detuning, or an invalid profile.
         """
         try:
             target = float(drive_frequency)
@@ -285,10 +298,16 @@ class ModalAnalysis:
             raise ValueError(f"drive_frequency must be a number in Hz, got {drive_frequency!r}") from None
         if not np.isfinite(target) or target <= 0:
             raise ValueError(f"drive_frequency must be a finite positive number in Hz, got {drive_frequency!r}")
+        if isinstance(detuning, bool) or not isinstance(detuning, (int, float, np.floating)) \
+                or not np.isfinite(detuning) or detuning <= 0:
+            raise ValueError(f"detuning must be a finite number > 0 (drive / first-mode frequency), got {detuning!r}")
+        drive = target
+        target = drive / float(detuning)
         to_forces, (lo, hi), name = self._profile(profile)
         band = self.band(profile)
         if not band.contains(target):
-            raise FrequencyOutOfBandError(target, band)
+            detail = "" if detuning == 1.0 else f"detuning {detuning:g} puts the first mode at {target:.6g} Hz"
+            raise FrequencyOutOfBandError(drive if detuning == 1.0 else target, band, detail)
         start = self.nfev
         if np.isclose(target, band.low, rtol=1e-12):
             p = lo
@@ -301,13 +320,15 @@ class ModalAnalysis:
             )
             if not info.converged:  # pragma: no cover - brentq on a bracketed monotone function
                 return self._result(False, f"root finder did not converge: {info.flag}", to_forces(p),
-                                    target, p, band, start)
+                                    drive, target, p, band, start)
         forces = np.clip(to_forces(p), *self.fish.force_range)  # guard against round-off at the ends
-        return self._result(True, "first elastic mode placed on the drive frequency", forces, target, p, band, start)
+        message = ("first elastic mode placed on the drive frequency" if detuning == 1.0
+                   else f"first elastic mode placed at drive frequency / {detuning:g}")
+        return self._result(True, message, forces, drive, target, p, band, start)
 
-    def _result(self, success, message, forces, target, parameter, band, start) -> MatchResult:
+    def _result(self, success, message, forces, drive, target, parameter, band, start) -> MatchResult:
         modes = self.modes(forces)
-        return MatchResult(success, message, forces, target, float(modes.frequencies[0]),
+        return MatchResult(success, message, forces, drive, target, float(modes.frequencies[0]),
                            modes.stiffness, float(parameter), band, self.nfev - start)
 
 
@@ -338,22 +359,22 @@ def tunable_band(fish: FishSpec, head: HeadCondition = "clamped", drive: DriveCo
 
 def match_forces(fish: FishSpec, drive_frequency: float, head: HeadCondition = "clamped",
                  drive: DriveCondition = "held", fluid=None,
-                 profile: Profile | ArrayLike = "uniform") -> MatchResult:
-    """Internal forces putting the first wet mode on ``drive_frequency`` (Hz).
+                 profile: Profile | ArrayLike = "uniform", detuning: float = 1.0) -> MatchResult:
+    """Internal forces putting the first wet mode on ``drive_frequency / detuning`` (Hz).
 
     Raises:
         FrequencyOutOfBandError: outside the tunable band (the message names the band).
     """
-    return ModalAnalysis(fish, head, drive, fluid).match(drive_frequency, profile)
+    return ModalAnalysis(fish, head, drive, fluid).match(drive_frequency, profile, detuning)
 
 
 def plan_forces(fish: FishSpec, drive_frequencies: ArrayLike, head: HeadCondition = "clamped",
                 drive: DriveCondition = "held", fluid=None,
-                profile: Profile | ArrayLike = "uniform") -> NDArray[np.float64]:
+                profile: Profile | ArrayLike = "uniform", detuning: float = 1.0) -> NDArray[np.float64]:
     """Off-line plan: matched forces (K, N, 2) in N for each of K drive frequencies (Hz).
 
     The table feeds ``fishsim.schedule.FrequencyForce``. Every frequency must lie in the band.
     """
     analysis = ModalAnalysis(fish, head, drive, fluid)
     freqs = np.atleast_1d(np.asarray(drive_frequencies, dtype=float))
-    return np.stack([analysis.match(f, profile).forces for f in freqs])
+    return np.stack([analysis.match(f, profile, detuning).forces for f in freqs])

@@ -160,3 +160,23 @@ def test_plan_forces_table(fish):
     np.testing.assert_allclose(table[0], fish.force_range[0], rtol=1e-9)
     np.testing.assert_allclose(table[-1], fish.force_range[1], rtol=1e-9)
     assert np.all(np.diff(table[:, 0, 0]) > 0)
+
+
+def test_detuning_places_first_mode_at_drive_over_ratio(fish):
+    """detuning r: first mode at f_drive / r (1e-9 rel); r < 1 means a stiffer body than the
+    exact match; a target outside the band names the band and the detuning."""
+    band = tunable_band(fish, head="free")
+    f_drive = 0.5 * (band.low + band.high)
+    exact = match_forces(fish, f_drive, head="free")
+    stiffer = match_forces(fish, f_drive, head="free", detuning=0.9)
+    assert stiffer.success and stiffer.drive_frequency == f_drive
+    assert stiffer.target_frequency == pytest.approx(f_drive / 0.9, rel=1e-15)
+    assert stiffer.first_frequency == pytest.approx(f_drive / 0.9, rel=1e-9)
+    assert np.all(stiffer.forces > exact.forces)
+    with pytest.raises(FrequencyOutOfBandError, match="detuning 0.5 puts the first mode at"):
+        match_forces(fish, f_drive, head="free", detuning=0.5)
+    for bad in (0.0, -1.0, float("inf"), True):
+        with pytest.raises(ValueError, match="detuning must be a finite number > 0"):
+            match_forces(fish, f_drive, head="free", detuning=bad)
+    table = plan_forces(fish, [f_drive], head="free", detuning=0.9)
+    np.testing.assert_allclose(table[0], stiffer.forces, rtol=1e-12)
