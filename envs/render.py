@@ -1,8 +1,10 @@
-"""Top-view image of the fish for ``render_mode="rgb_array"`` (matplotlib Agg, no display needed)."""
+"""Rendering of the env: a top-view image for ``render_mode="rgb_array"`` (matplotlib Agg, no display
+needed) and the episode logger for ``render_mode="rerun"`` (through :mod:`fishsim.viz`)."""
 
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 import pinocchio as pin
@@ -10,7 +12,7 @@ from numpy.typing import NDArray
 
 from fishsim.body import FishModel
 
-__all__ = ["TopViewRenderer"]
+__all__ = ["TopViewRenderer", "RerunEpisodeLogger"]
 
 
 class TopViewRenderer:
@@ -109,3 +111,104 @@ class TopViewRenderer:
     def close(self) -> None:
         """Release the figure."""
         self.figure.clear()
+
+
+class RerunEpisodeLogger:
+    """Records an episode of the env in memory and logs it to Rerun with :func:`fishsim.viz.log_trajectory`.
+
+    The env calls :meth:`start` at reset, :meth:`record` at the physics steps it samples (every
+    ``record_every``-th RK4 step, with exactly :class:`fishsim.sim.Simulator`'s record, so the
+    recording has every series a ``fishsim run`` recording has) and :meth:`finish` when the
+    episode ends (or is abandoned by a reset or close).
+
+    Destination (``target``): a ``.rrd`` path, where ``"{episode}"`` in the name is replaced by
+    the number of the episode (0, 1, ...; otherwise every episode overwrites the file), or a
+    ``rerun.RecordingStream`` (from :func:`fishsim.viz.open_recording`), which gets every
+    episode one after another on the ``sim_time`` timeline (episode k starts where episode k-1
+    ended) and is left open.
+
+    Args:
+        fish: the built fish model.
+        target: path or stream, as above.
+        dt: the env's physics step, s.
+        record_every: physics steps per record (>= 1).
+
+    Raises:
+        fishsim.viz.OutputPathError: the (first) path cannot be written; checked here, before any run.
+    """
+
+    def __init__(self, fish: FishModel, target, dt: float, record_every: int) -> None:
+        import rerun as rr
+
+        from fishsim import viz
+
+        self.fish = fish
+        self.dt = float(dt)
+        self.record_every = int(record_every)
+        self.episode = 0
+        self._time_offset = 0.0
+        self._records: list[dict[str, object]] = []
+        self._first_loss: NDArray[np.float64] = np.full((fish.spec.n_modules, 2), np.nan)
+        self._simulator = None
+        self.last: "viz.LoggedRecording | None" = None
+        """What the last logged episode wrote (a :class:`fishsim.viz.LoggedRecording`)."""
+        if isinstance(target, rr.RecordingStream):
+            self.stream, self.path_pattern = target, None
+        else:
+            if not isinstance(target, (str, os.PathLike)):
+                raise TypeError(f"rerun_path must be a .rrd path or a rerun.RecordingStream, got {type(target).__name__}")
+            self.stream, self.path_pattern = None, str(target)
+            viz.check_output_path(self.path(0))
+
+    def path(self, episode: int) -> str:
+        """The .rrd path of episode ``episode`` (``{episode}`` in the pattern replaced)."""
+        assert self.path_pattern is not None
+        return self.path_pattern.replace("{episode}", str(episode))
+
+    def start(self, dynamics) -> None:
+        """Begin a new episode of ``dynamics`` (a :class:`fishsim.sim.FishDynamics`); drops unlogged records."""
+        from fishsim.sim import Simulator
+
+        self._simulator = Simulator(dynamics=dynamics, dt=self.dt)
+        self._records = []
+        self._first_loss = np.full((self.fish.spec.n_modules, 2), np.nan)
+
+    def record(self, t: float, x: NDArray[np.float64]) -> None:
+        """Append the record of state ``x`` at time ``t`` (s); a repeated time is ignored."""
+        if self._records and self._records[-1]["t"] >= t:
+            return
+        # Simulator's own record (one extra evaluation per record), so the series match a fishsim run
+        self._records.append(self._simulator._record(t, x))  # type: ignore[union-attr]
+
+    def note_leg_force(self, t: float, leg_force: NDArray[np.float64]) -> None:
+        """Track the first time (s) each leg's spring force reached <= 0 (the Trajectory's preload_first_loss)."""
+        new = (leg_force <= 0.0) & np.isnan(self._first_loss)
+        self._first_loss[new] = t
+
+    @property
+    def n_records(self) -> int:
+        """Records of the current episode so far."""
+        return len(self._records)
+
+    def finish(self, modal_frequencies=None, metadata=None):
+        """Log the current episode (if it has >= 2 records) and clear it; returns the LoggedRecording or None."""
+        from fishsim import viz
+        from fishsim.sim.trajectory import TrajectoryRecorder
+
+        records, self._records = self._records, []
+        if len(records) < 2:
+            return None
+        recorder = TrajectoryRecorder()
+        for rec in records:
+            if self.stream is not None:
+                rec = dict(rec, t=rec["t"] + self._time_offset)
+            recorder.append(rec)
+        trajectory = recorder.finish(dt=self.dt, record_every=self.record_every, integrator="rk4",
+                                     preload_first_loss=self._first_loss.copy())
+        target = self.stream if self.stream is not None else self.path(self.episode)
+        self.last = viz.log_trajectory(trajectory, self.fish, target, rate_hz=None,
+                                       modal_frequencies=modal_frequencies, metadata=metadata)
+        if self.stream is not None:
+            self._time_offset = float(trajectory.t[-1]) + self.dt
+        self.episode += 1
+        return self.last

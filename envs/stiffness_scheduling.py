@@ -9,6 +9,8 @@ RK4, actuator lag and rate limit from :class:`fishsim.schedule.ActuatorBank`.
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 from collections.abc import Sequence
 from typing import Any
 
@@ -174,7 +176,20 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
     | `initial_action`          | float                | `0.0`           | action the forces start settled on |
     | `driver`                  | LinearDriverSpec / None | `None`       | driver lag and rate limit; None is the default spec over the fish's force range (T = 0.05 s, 82 N/s) |
     | `terminate_on_preload_loss` | bool               | `True`          | terminate when a leg loses its preload |
-    | `render_mode`             | "rgb_array" / None   | `None`          | top view image |
+    | `render_mode`             | "rgb_array" / "rerun" / None | `None`  | top view image, or a Rerun recording of each episode |
+    | `rerun_path`              | str / Path / rerun.RecordingStream / None | `None` | where ``"rerun"`` logs (below); None is ``<tempdir>/fishsim_stiffness_scheduling_{episode}.rrd`` |
+    | `rerun_rate_hz`           | float                | `50.0`          | Rerun samples per simulated second (rounded to a whole number of `dt`) |
+
+    ``render_mode="rerun"``: the env records its own physics (every ``round(1 / (rerun_rate_hz dt))``-th
+    RK4 step and the episode's last state, with :class:`fishsim.sim.Simulator`'s record) and logs the
+    episode with :func:`fishsim.viz.log_trajectory` (fish view, legs, fluid arrows, every time series)
+    when it ends: at termination or truncation, or at the next ``reset`` / ``close`` if it was left
+    unfinished. A path is checked at construction; ``"{episode}"`` in it is replaced by the
+    episode number (0, 1, ...), otherwise each episode overwrites the file. A
+    ``rerun.RecordingStream`` (e.g. :func:`fishsim.viz.open_recording` with ``spawn=True``) gets the
+    episodes one after another on the ``sim_time`` timeline and is left open.
+    ``env.last_recording`` is the last :class:`fishsim.viz.LoggedRecording`. ``render()`` returns None
+    in this mode. Recording does not change the simulation (same observations and rewards).
 
     ## Info
     ``reset`` and ``step``: ``time`` (s), ``drive_frequency`` (Hz), ``x_position``, ``y_position``
@@ -184,10 +199,11 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
 
     ## Version History
     * v0: initial version (free-swimming fish, exact angle drive, random piecewise-constant
-      drive frequency, lagging rate-limited drivers). ``render_mode="rerun"`` is not available yet.
+      drive frequency, lagging rate-limited drivers); ``render_mode="rerun"`` (same dynamics, no
+      version bump: recording does not change episodes).
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
+    metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 10}
 
     def __init__(
         self,
@@ -208,11 +224,13 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         driver: LinearDriverSpec | None = None,
         terminate_on_preload_loss: bool = True,
         render_mode: str | None = None,
+        rerun_path: Any = None,
+        rerun_rate_hz: float = 50.0,
     ) -> None:
         EzPickle.__init__(self, fish, fluid, drive_amplitude, frequency_profile, frequency_band, switch_interval,
                           control_period, dt, episode_duration, forward_reward_weight, power_cost_weight,
                           observation_noise, reset_noise_scale, initial_action, driver,
-                          terminate_on_preload_loss, render_mode)
+                          terminate_on_preload_loss, render_mode, rerun_path, rerun_rate_hz)
         if fish is None:
             fish = default_fish(4, "free")
         if not isinstance(fish, (FishSpec, FishModel)):
@@ -336,6 +354,19 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
         self.render_mode = render_mode
         self._renderer = None
+        self._rerun = None
+        self.last_recording = None
+        """The last episode's :class:`fishsim.viz.LoggedRecording` (``render_mode="rerun"``), else None."""
+        if render_mode == "rerun":
+            from envs.render import RerunEpisodeLogger
+
+            rate = _positive("rerun_rate_hz", rerun_rate_hz)
+            if rerun_path is None:
+                rerun_path = os.path.join(tempfile.gettempdir(), "fishsim_stiffness_scheduling_{episode}.rrd")
+            self._rerun = RerunEpisodeLogger(self.fish_model, rerun_path, self.dt,
+                                             max(1, int(round(1.0 / (rate * self.dt)))))
+        elif rerun_path is not None:
+            raise ValueError(f"rerun_path is only used with render_mode='rerun', got render_mode={render_mode!r}")
 
         self._t = 0.0
         self._x: NDArray[np.float64] | None = None
@@ -379,6 +410,8 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         """Start an episode; ``options={"frequency_profile": FrequencyProfile | Hz}`` fixes this
         episode's drive frequency profile (otherwise the constructor's, or a random one)."""
         super().reset(seed=seed)
+        if self._rerun is not None and self._x is not None:
+            self._log_episode()  # the previous episode, if it was left unfinished
         options = options or {}
         unknown = set(options) - {"frequency_profile"}
         if unknown:
@@ -404,6 +437,8 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         if self.reset_noise_scale > 0:
             q0[self._mi] = self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, self.n_modules)
         self._x = self._dynamics.initial_state(q0)
+        if self._rerun is not None:
+            self._rerun.start(self._dynamics)
         self._t = 0.0
         self._steps = 0
         self._done = False
@@ -430,9 +465,14 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         reason = detail = ""
         x, t = self._x, self._t
         k0 = self._steps * self.substeps
+        rerun = self._rerun
         for k in range(self.substeps):
             t_next = (k0 + k + 1) * dt
+            if rerun is not None and (k0 + k) % rerun.record_every == 0:
+                rerun.record(t, x)
             ev = dyn.evaluate(t, x)  # full evaluation: the drive torque for the power term
+            if rerun is not None:
+                rerun.note_leg_force(t, ev.leg_force)
             if self.terminate_on_preload_loss and np.any(ev.leg_force <= 0.0):
                 j, i = (int(v) for v in np.argwhere(ev.leg_force <= 0.0)[0])
                 reason = "preload_lost"
@@ -472,6 +512,10 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         terminated = bool(reason)
         truncated = (not terminated) and self._steps >= self.max_steps
         self._done = terminated or truncated
+        if rerun is not None and self._done:
+            if np.all(np.isfinite(self._x)):
+                rerun.record(self._t, self._x)
+            self._log_episode()
         speed = speed_sum / samples if samples else 0.0
         power = power_sum / samples if samples else 0.0
         reward_forward = self.forward_reward_weight * speed
@@ -555,6 +599,8 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
     # ------------------------------------------------------------------ rendering
     def render(self):
         """``render_mode="rgb_array"``: (H, W, 3) uint8 top view of the fish (None otherwise)."""
+        if self.render_mode == "rerun":
+            return None  # the episode is logged when it ends (see the class docstring)
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; construct the env with render_mode='rgb_array'")
             return None
@@ -567,7 +613,29 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         phase = self._profile.phase(self._t) + self._drive.phase  # type: ignore[union-attr]
         return self._renderer.render(self._x, self._t, phase, self._drive.frequency_at(self._t))  # type: ignore[union-attr]
 
+    def _log_episode(self) -> None:
+        """``render_mode="rerun"``: log the recorded episode (if any) through fishsim.viz."""
+        assert self._rerun is not None
+        if self._rerun.n_records and not self._done and self._x is not None and np.all(np.isfinite(self._x)):
+            self._rerun.record(self._t, self._x)  # an unfinished episode ends at its current state
+        logged = self._rerun.finish(metadata={"env": self._episode_text()})
+        if logged is not None:
+            self.last_recording = logged
+
+    def _episode_text(self) -> str:
+        profile = self._profile
+        rows = "" if profile is None else "\n".join(
+            f"| {t:.4g} | {f:.4g} |" for t, f in zip(profile.times, profile.frequencies))
+        return (f"# fishsim/StiffnessScheduling-v0 episode\n\ncontrol period {self.control_period:g} s, dt {self.dt:g} s, "
+                f"{self._steps} steps, drive amplitude {self.drive_amplitude:g} rad, reward weights: forward "
+                f"{self.forward_reward_weight:g} per m/s, power {self.power_cost_weight:g} per W; tunable band "
+                f"{self.tunable_band.low:.4g}-{self.tunable_band.high:.4g} Hz ({self.tunable_band.describe()}).\n\n"
+                f"Drive frequency profile:\n\n| from t (s) | f (Hz) |\n|---|---|\n{rows}\n")
+
     def close(self) -> None:
+        if self._rerun is not None:
+            if self._x is not None:
+                self._log_episode()
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
