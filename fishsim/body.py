@@ -41,6 +41,7 @@ import pinocchio as pin
 from numpy.typing import NDArray
 
 from fishsim.raprpm import ModuleGeometry, ModuleStack, optimal_center_height
+from fishsim.validation import checked_number
 
 __all__ = [
     "FishSpecError",
@@ -71,16 +72,7 @@ class FishSpecError(ValueError):
 
 
 def _positive(owner: str, name: str, value: object, *, allow_zero: bool = False) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise FishSpecError(f"{owner}.{name} must be a number, got {value!r}") from None
-    if not math.isfinite(x):
-        raise FishSpecError(f"{owner}.{name} must be finite, got {x}")
-    if x < 0.0 or (x == 0.0 and not allow_zero):
-        bound = ">= 0" if allow_zero else "> 0"
-        raise FishSpecError(f"{owner}.{name} must be {bound}, got {x}")
-    return x
+    return checked_number(f"{owner}.{name}", value, error=FishSpecError, minimum=0.0, strict=not allow_zero)
 
 
 def _elliptic_cylinder(length: float, depth: float, width: float, density: float) -> tuple[float, float]:

@@ -27,6 +27,8 @@ from typing import NamedTuple, Union
 
 import numpy as np
 
+from fishsim.validation import checked_number
+
 __all__ = [
     "DriveError",
     "FrequencyProfile",
@@ -44,17 +46,8 @@ class DriveError(ValueError):
 
 def _number(owner: str, name: str, value: object, *, minimum: float | None = None,
             strict: bool = False, allow_inf: bool = False) -> float:
-    if isinstance(value, bool):
-        raise DriveError(f"{owner}.{name} must be a number, got {value!r}")
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise DriveError(f"{owner}.{name} must be a number, got {value!r}") from None
-    if math.isnan(x) or (math.isinf(x) and not allow_inf):
-        raise DriveError(f"{owner}.{name} must be finite, got {x}")
-    if minimum is not None and (x < minimum or (strict and x == minimum)):
-        raise DriveError(f"{owner}.{name} must be {'>' if strict else '>='} {minimum}, got {x}")
-    return x
+    return checked_number(f"{owner}.{name}", value, error=DriveError, minimum=minimum, strict=strict,
+                          allow_inf=allow_inf)
 
 
 @dataclass(frozen=True)

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from fishsim.body import FishModel, FishSpec, build_model
+from fishsim.validation import checked_number
 
 __all__ = ["fish_mjcf", "module_passive_callback", "WATER_VISCOSITY"]
 
@@ -48,13 +49,7 @@ def _fmt(*values: float) -> str:
 
 
 def _positive_number(name: str, value: object) -> float:
-    try:
-        x = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not (math.isfinite(x) and x > 0.0):
-        raise ValueError(f"{name} must be finite and > 0, got {value!r}")
-    return x
+    return checked_number(name, value, minimum=0.0, strict=True)
 
 
 def fish_mjcf(fish: FishSpec | FishModel, dt: float = 1e-3, *, integrator: str = "RK4",

@@ -92,7 +92,7 @@ def test_module_torques_through_passive_callback() -> None:
 def test_bad_arguments() -> None:
     """Bad arguments name the argument and what is allowed."""
     spec = default_fish(2)
-    with pytest.raises(ValueError, match="dt must be finite and > 0"):
+    with pytest.raises(ValueError, match="dt must be > 0, got 0.0"):
         fish_mjcf(spec, dt=0.0)
     with pytest.raises(ValueError, match=r"linear_stiffness must be \(2,\)"):
         fish_mjcf(spec, linear_stiffness=[1.0])

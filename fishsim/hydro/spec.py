@@ -8,12 +8,13 @@ fluid (head and segments 0..N), ``nv`` the number of generalised velocities.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from fishsim.validation import checked_number
 
 __all__ = [
     "HydroInputError",
@@ -128,15 +129,7 @@ class HydroResult(NamedTuple):
 
 
 def _finite_float(value: object, name: str, error: type[HydroInputError]) -> float:
-    if isinstance(value, bool):
-        raise error(f"{name} must be a number, got the bool {value!r}")
-    try:
-        number = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise error(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(number):
-        raise error(f"{name} must be finite, got {number}")
-    return number
+    return checked_number(name, value, error=error)
 
 
 @dataclass(frozen=True)
