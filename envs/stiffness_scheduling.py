@@ -194,7 +194,8 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
     ## Info
     ``reset`` and ``step``: ``time`` (s), ``drive_frequency`` (Hz), ``x_position``, ``y_position``
     (head, m), ``force_actual`` (N,) N, ``termination_reason``, ``termination_detail``; ``reset`` also
-    ``frequency_profile`` (times s, frequencies Hz). ``step`` adds ``forward_speed`` (m/s),
+    ``frequency_profile`` (the :class:`fishsim.drive.FrequencyProfile`: ``times`` s,
+    ``frequencies`` Hz). ``step`` adds ``forward_speed`` (m/s),
     ``drive_power`` (W), ``reward_forward``, ``reward_power``, ``force_command`` (N,) N.
 
     ## Version History
@@ -445,7 +446,9 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         self._switches = [s for s in profile.breakpoints if 0.0 < s < self.episode_duration]
         obs = self._observation()
         info = self._info("", "")
-        info["frequency_profile"] = {"times": np.array(profile.times), "frequencies": np.array(profile.frequencies)}
+        # the profile object itself, not arrays: profiles differ in length, and vector envs stack
+        # array infos (make_vec keeps unknown objects in an object array)
+        info["frequency_profile"] = profile
         return obs, info
 
     def step(self, action: ArrayLike):

@@ -273,3 +273,15 @@ def test_cli_evaluate(capsys) -> None:
     assert main(["evaluate", "--duration", "0.25"]) == 1  # not a whole number of 0.1 s steps
     err = capsys.readouterr().err
     assert err.startswith("fishsim: error:") and "control_period" in err and err.count("\n") == 1
+
+
+def test_make_vec_with_profiles_of_different_lengths() -> None:
+    """Sub-envs whose random profiles have different numbers of switches (30 s episodes, seeds
+    0-3) still reset and step as a vector env: info["frequency_profile"] is the
+    FrequencyProfile object (an object array in the vector info), not a ragged array."""
+    vec = gym.make_vec(ENV_ID, num_envs=4, vectorization_mode="sync", episode_duration=30.0)
+    _, info = vec.reset(seed=0)
+    lengths = [len(p.times) for p in info["frequency_profile"]]
+    assert len(set(lengths)) > 1, lengths
+    vec.step(np.zeros((4, 4), dtype=np.float32))
+    vec.close()
