@@ -50,17 +50,19 @@ class Hydrodynamics:
         """S, the number of segments this model expects."""
         return self.shape.n_segments
 
-    def evaluate(self, seg: SegmentState, t: float) -> HydroResult:
+    def evaluate(self, seg: SegmentState, t: float, check: bool = True) -> HydroResult:
         """Fluid forcing at time ``t`` (s) for the kinematic state ``seg``.
 
         The present terms and the steady current do not depend on t explicitly; t is part of the
         interface so that time-dependent forcing can be added without changing the simulator.
+        ``check=False`` skips the shape check (about a sixth of this call): for a caller that
+        builds ``seg`` itself with shapes it has checked once, like the simulator.
 
         Raises:
             SegmentStateError: array shapes that do not fit S (see :meth:`SegmentState.check`).
         """
         n_seg = self.shape.n_segments
-        nv = seg.check(n_seg)
+        nv = seg.check(n_seg) if check else seg.jacobian.shape[2]
         jac_flat = seg.jacobian.reshape(3 * n_seg, nv)
         if self._mass_flat is None:
             mass_matrix = np.zeros((nv, nv))

@@ -282,6 +282,10 @@ class FishDynamics:
         # (2, F): rows (o_y, o_x) of each frame's joint origin from data.J[:2] (0 on the universe)
         self._origin_sign = np.array([1.0, -1.0])[:, None] * self._on_joint
         self._to_local[:, 2, 5] = 1.0
+        if self.hydro is not None:
+            # the hot path skips Hydrodynamics' shape check; check the layout once here instead
+            q0 = np.zeros(self.nq)
+            self.hydro.evaluate(self.segment_state(q0, np.zeros(self.nv)), 0.0, check=True)
 
     # ------------------------------------------------------------------ kinematics for the fluid
     def _segment_kinematics(self, q: NDArray[np.float64], v: NDArray[np.float64], placements_only: bool = False) -> None:
@@ -377,7 +381,7 @@ class FishDynamics:
         hydro = None
         if self.hydro is not None:
             self._segment_kinematics(q, v)
-            hydro = self.hydro.evaluate(self._make_segment_state(v), t)
+            hydro = self.hydro.evaluate(self._make_segment_state(v), t, check=False)  # shapes checked in __init__
         # rnea/crba after the kinematics: they overwrite data.v / data.a
         rhs = -pin.nonLinearEffects(self.model, self.data, q, v)
         mass = self._symmetric(pin.crba(self.model, self.data, q))
