@@ -8,7 +8,8 @@ episode. All three use the env only to read its layout and force range at constr
   stays at the band's centre).
 * :class:`RandomForce`: uniform random commands in [-1, 1], seeded.
 * :class:`MatchedForce`: the off-line plan of :mod:`fishsim.modes` applied on-line: the forces
-  that put the first wet mode (head free, drive held) on the *observed* drive frequency.
+  that put the first wet mode (head free, drive held) at the *observed* drive frequency / r,
+  with the measured best detuning r = :data:`DEFAULT_DETUNING` (r = 1: exact match).
 """
 
 from __future__ import annotations
@@ -21,7 +22,14 @@ from numpy.typing import NDArray
 
 from envs.stiffness_scheduling import StiffnessSchedulingEnv
 
-__all__ = ["Policy", "FixedForce", "RandomForce", "MatchedForce", "BASELINES"]
+__all__ = ["Policy", "FixedForce", "RandomForce", "MatchedForce", "BASELINES", "DEFAULT_DETUNING"]
+
+DEFAULT_DETUNING = 0.925
+"""MatchedForce's default drive / first-mode frequency ratio: the ratio that maximised its mean
+return over 8 s episodes of the default env (seeds 0-3; the optimum is flat from 0.925 to 0.95:
+mean margin over FixedForce +1.227 at 0.925, +1.224 at 0.95, +1.159 at 0.9, +0.960 at 1.0,
++0.490 at 0.8). On held-out seeds 4-11 it gives +0.94 against +0.59 at 1.0. Fluid damping
+makes the speed optimum stiffer than the undamped match (see :mod:`fishsim.modes`)."""
 
 
 class Policy(Protocol):
@@ -89,11 +97,13 @@ class RandomForce:
 
 
 class MatchedForce:
-    """Forces that put the first wet mode on the observed drive frequency (uniform profile).
+    """Forces that put the first wet mode at the observed drive frequency / ``detuning`` (uniform profile).
 
-    The frequency is read from the observation (so observation noise reaches it), clamped into
-    the fish's tunable band (outside it the nearest band edge is the best one can do) and
-    rounded to ``resolution`` Hz; matches are cached per rounded frequency.
+    The frequency is read from the observation (so observation noise reaches it), rounded to
+    ``resolution`` Hz, divided by ``detuning`` and clamped into the fish's tunable band (outside
+    it the nearest band edge is the best one can do); matches are cached per rounded frequency.
+    With ``detuning`` r < 1 the body is stiffer than the exact match (the drive runs at r times
+    the linear first mode), which swims faster because the fluid damping is strong.
 
     Preload floor: near the bottom of the band the matched force is so low that the legs go
     slack while the body bends (the episode then terminates with ``"preload_lost"``). The
@@ -108,14 +118,23 @@ class MatchedForce:
         resolution: cache resolution of the drive frequency, Hz (> 0).
         preload_angle: module angle amplitude the preload must survive, rad (>= 0; 0 disables
             the floor).
+        detuning: r > 0, drive frequency / targeted first-mode frequency (default
+            :data:`DEFAULT_DETUNING`, measured; 1 is the exact modal match).
     """
 
     name = "MatchedForce"
 
-    def __init__(self, env: gym.Env, resolution: float = 1e-3, preload_angle: float = 0.15) -> None:
+    def __init__(self, env: gym.Env, resolution: float = 1e-3, preload_angle: float = 0.15,
+                 detuning: float = DEFAULT_DETUNING) -> None:
         base = _unwrap(env)
         if not resolution > 0:
             raise ValueError(f"resolution must be > 0 Hz, got {resolution!r}")
+        if isinstance(detuning, bool) or not isinstance(detuning, (int, float, np.floating)) \
+                or not np.isfinite(detuning) or detuning <= 0:
+            raise ValueError(f"detuning must be a finite number > 0 (drive frequency / first-mode frequency), "
+                             f"got {detuning!r}")
+        self.detuning = float(detuning)
+        """Drive frequency over the first wet mode the policy aims for (1: exact match)."""
         if not (0.0 <= preload_angle < float(base.angle_limit.min())):
             raise ValueError(f"preload_angle must lie in [0, {float(base.angle_limit.min()):.4g}) rad "
                              f"(the modules' valid range), got {preload_angle!r}")
@@ -140,8 +159,9 @@ class MatchedForce:
         key = int(round(float(frequency) / self.resolution))
         action = self._cache.get(key)
         if action is None:
-            f = min(max(key * self.resolution, self.band.low), self.band.high)
-            forces = np.maximum(self.analysis.match(f).forces.mean(axis=1), self.force_floor)  # (N,)
+            # ModalAnalysis.match(f, detuning=r) targets f / r; clamp that target into the band
+            target = min(max(key * self.resolution / self.detuning, self.band.low), self.band.high)
+            forces = np.maximum(self.analysis.match(target).forces.mean(axis=1), self.force_floor)  # (N,)
             action = np.clip(self._to_action(forces), -1.0, 1.0).astype(np.float32)
             self._cache[key] = action
         return action.copy()

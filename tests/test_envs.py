@@ -190,29 +190,34 @@ def test_preload_loss_terminates_with_a_reason(fish_model) -> None:
 
 def test_matched_force_beats_fixed_mid_band_force(fish_model) -> None:
     """Over seeded 8 s episodes with random piecewise-constant drive frequencies in the band
-    (env seeds 0-3, identical profiles for both policies), MatchedForce's return exceeds
-    FixedForce's (the force matched to the band centre, 50.6 N) by 0.3 on average.
-    Measured: paired margins +1.93, +1.43, +0.42, +0.06 (mean +0.96, returns ~31-38); over
-    seeds 0-11 the mean margin is +0.71 with standard deviation 0.80. The margin is small
-    because the simulated speed optimum lies 1.5-2 x stiffer than the linear wet-mode match."""
+    (env seeds 0-3, identical profiles for both policies), MatchedForce (default detuning
+    0.925) beats FixedForce (the force matched to the band centre, 50.6 N) on every episode
+    and by 0.6 on average (half the measured mean, for platform-level changes of the
+    physics). Measured with detuning 0.925: paired margins +2.08, +1.62, +0.77, +0.44 (mean
+    +1.23, returns ~33-38); with the exact match (detuning 1): +1.93, +1.43, +0.42, +0.06
+    (mean +0.96). On held-out seeds 4-11: mean +0.94 (sd 0.71) tuned, +0.59 (sd 0.79) exact."""
     env = StiffnessSchedulingEnv(fish_model, episode_duration=8.0)
     matched, fixed = MatchedForce(env), FixedForce(env)
+    assert matched.detuning == 0.925
     assert fixed.force == pytest.approx(50.55, abs=0.05)
     margins = [run_episode(env, matched, s).episode_return - run_episode(env, fixed, s).episode_return
                for s in range(4)]
-    assert np.mean(margins) > 0.3, margins
+    assert min(margins) > 0.0 and np.mean(margins) > 0.6, margins
 
 
 def test_matched_force_plan_and_floor(fish_model) -> None:
-    """MatchedForce commands the modal match at the observed frequency (the first wet mode then
-    sits on it to 1e-6 Hz) and never less than its preload floor (12.9 N at 0.15 rad)."""
+    """MatchedForce commands the modal match at the observed frequency / detuning (the first wet
+    mode then sits at 2.3 / r Hz to 1e-6 Hz, the float32 action's resolution), for r = 1 and
+    the default 0.925, and never less than its preload floor (12.9 N at 0.15 rad)."""
     env = StiffnessSchedulingEnv(fish_model)
     policy = MatchedForce(env)
     assert policy.force_floor == pytest.approx(12.868, abs=1e-3)
-    action = policy.action_for(2.3)
-    force = env.action_to_force(action)
-    assert env.modal_analysis.first_frequency(np.repeat(force[:, None], 2, axis=1)) == pytest.approx(2.3, abs=1e-6)
-    low = env.action_to_force(policy.action_for(env.tunable_band.low))
+    for r in (1.0, 0.925):
+        force = env.action_to_force(MatchedForce(env, detuning=r).action_for(2.3))
+        assert env.modal_analysis.first_frequency(np.repeat(force[:, None], 2, axis=1)) == pytest.approx(2.3 / r, abs=1e-6)
+    with pytest.raises(ValueError, match="detuning must be a finite number > 0"):
+        MatchedForce(env, detuning=0.0)
+    low = env.action_to_force(policy.action_for(0.9 * env.tunable_band.low))  # target clamped to the band's low end
     np.testing.assert_allclose(low, policy.force_floor, atol=1e-5)  # float32 action: ~3e-6 N steps
     obs, _ = env.reset(seed=0)
     np.testing.assert_array_equal(policy(obs), policy.action_for(float(obs[2])))
