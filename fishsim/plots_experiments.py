@@ -13,7 +13,8 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
-__all__ = ["grid_from_rows", "first_mode_curve", "write_sweep_figures"]
+__all__ = ["grid_from_rows", "first_mode_curve", "write_sweep_figures", "write_thrust_figure",
+           "write_matched_vs_fixed_figures"]
 
 
 def grid_from_rows(rows: list[dict[str, Any]], key: str) -> tuple[NDArray, NDArray, NDArray]:
@@ -103,3 +104,64 @@ def write_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path, spec, f
     paths.append(p)
     return paths
 
+
+
+def _new_figure(size=(6.4, 4.8)):
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def write_thrust_figure(rows: list[dict[str, Any]], out_dir: str | Path) -> Path:
+    """thrust_vs_frequency.png: mean tethered thrust (N) against drive frequency, one line per
+    internal force, the peak of each line marked."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    freqs, forces, thrust = grid_from_rows(rows, "mean_thrust_n")
+    fig = _new_figure()
+    ax = fig.add_subplot()
+    for j, force in enumerate(forces):
+        ax.plot(freqs, thrust[:, j], "o-", label=f"{force:g} N")
+        if np.any(np.isfinite(thrust[:, j])):
+            k = int(np.nanargmax(thrust[:, j]))
+            ax.plot(freqs[k], thrust[k, j], "k*", ms=10)
+    ax.axhline(0.0, color="0.6", lw=0.8)
+    ax.set_xlabel("drive frequency (Hz)")
+    ax.set_ylabel("mean thrust (N)")
+    ax.set_title("Clamped head in a uniform stream: mean thrust (star: peak)")
+    ax.legend(fontsize=8, title="internal force")
+    fig.tight_layout()
+    path = out / "thrust_vs_frequency.png"
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def write_matched_vs_fixed_figures(series: dict[str, dict[str, NDArray]], out_dir: str | Path) -> list[Path]:
+    """matched_vs_fixed_speed.png and matched_vs_fixed_power.png: period-mean forward speed
+    (m/s) and drive power (W) over time for each labelled run; ``series[label]`` holds arrays
+    ``t`` (T,) s, ``speed`` (T,), ``power`` (T,), ``frequency`` (T,) Hz, ``force`` (T,) N."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for key, ylabel, name in (("speed", "forward speed, period mean (m/s)", "matched_vs_fixed_speed.png"),
+                              ("power", "drive power, period mean (W)", "matched_vs_fixed_power.png")):
+        fig = _new_figure((7.2, 5.6))
+        ax, ax_f = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
+        for label, s in series.items():
+            ax.plot(s["t"], s[key], lw=1.6, label=label)
+            ax_f.plot(s["t"], s["force"], lw=1.2, label=label)
+        first = next(iter(series.values()))
+        twin = ax_f.twinx()
+        twin.plot(first["t"], first["frequency"], "k:", lw=1.0)
+        twin.set_ylabel("drive (Hz)", fontsize=8)
+        ax.set_ylabel(ylabel)
+        ax.set_title("Matched schedule vs best fixed internal force")
+        ax.legend(fontsize=8)
+        ax.grid(alpha=0.3)
+        ax_f.set_ylabel("force (N)", fontsize=8)
+        ax_f.set_xlabel("time (s)")
+        fig.tight_layout()
+        path = out / name
+        fig.savefig(path, dpi=110)
+        paths.append(path)
+    return paths

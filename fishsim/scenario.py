@@ -15,11 +15,17 @@ the key path and what is allowed. Sections (all optional except ``drive``; defau
   default of a sweep), or a profile ``profile_times_s`` + ``profile_frequencies_hz``;
 * ``[schedule]``: ``kind = "constant"`` (``force_n``), ``"table"`` (``times_s`` and ``forces_n``:
   piecewise linear in time) or ``"matched"`` (planned by :mod:`fishsim.modes` so the first wet
-  mode sits on the drive frequency; ``profile = "uniform" | "equal_stiffness"``);
+  mode sits on the drive frequency; ``profile = "uniform" | "equal_stiffness"``; ``detuning``
+  r > 0 places the first mode at f_drive / r, see :func:`fishsim.modes.match_forces`);
 * ``[run]``: ``duration_s``, ``dt_s``, ``record_every``, ``integrator``;
 * ``[sweep]``: ``frequencies_hz`` and/or ``forces_n``, each a list or ``{start, stop, num}``;
   every combination is one run (a force in the grid replaces the schedule by a constant one);
+* ``[compare]``: ``fixed_forces_n`` (a list or ``{start, stop, num}``) with a ``matched``
+  schedule: the matched run plus one run per fixed uniform force (matched versus fixed);
 * ``[outputs]``: ``figures``, ``parquet``.
+
+A top-level ``kind = "module"`` file is a :class:`ModuleScenario` instead (the paper's module
+figures and design results): sections ``[design]`` and ``[outputs]`` only.
 """
 
 from __future__ import annotations
@@ -37,7 +43,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - Python 3.10 uses the backport
     import tomli as tomllib
 
-__all__ = ["ScenarioError", "Scenario", "load_scenario", "parse_scenario", "Grid"]
+__all__ = ["ScenarioError", "Scenario", "ModuleScenario", "load_scenario", "parse_scenario", "Grid"]
 
 
 class ScenarioError(ValueError):
@@ -177,9 +183,12 @@ class ScheduleSection(_Section):
     times_s: list[NonNegativeFloat] | None = None
     forces_n: list[NonNegativeFloat] | None = None
     profile: Literal["uniform", "equal_stiffness"] = "uniform"
+    detuning: Annotated[float, Field(ge=0.5, le=1.5, allow_inf_nan=False)] = 1.0
 
     @model_validator(mode="after")
     def _consistent(self) -> ScheduleSection:
+        if self.kind != "matched" and self.detuning != 1.0:
+            raise ValueError("detuning applies to kind = 'matched' only")
         if self.kind == "constant" and (self.times_s is not None or self.forces_n is not None):
             raise ValueError("a constant schedule takes force_n only (times_s / forces_n belong to kind = 'table')")
         if self.kind == "table":
@@ -189,7 +198,7 @@ class ScheduleSection(_Section):
             if self.force_n is not None:
                 raise ValueError("a table schedule takes times_s and forces_n, not force_n")
         if self.kind == "matched" and (self.force_n is not None or self.times_s is not None or self.forces_n is not None):
-            raise ValueError("a matched schedule is planned from the drive frequency: give only profile")
+            raise ValueError("a matched schedule is planned from the drive frequency: give only profile and detuning")
         return self
 
 
@@ -215,6 +224,12 @@ class SweepSection(_Section):
     forces_n: Axis | None = None
 
 
+class CompareSection(_Section):
+    """Fixed uniform forces run beside a matched schedule (matched versus fixed)."""
+
+    fixed_forces_n: Axis
+
+
 class OutputsSection(_Section):
     """What ``fishsim run`` writes besides the metrics CSV and the resolved scenario."""
 
@@ -225,6 +240,7 @@ class OutputsSection(_Section):
 class Scenario(_Section):
     """A whole experiment (see the module docstring)."""
 
+    kind: Literal["swim"] = "swim"
     name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$")] = "scenario"
     description: str = ""
     fish: FishSection = FishSection()
@@ -233,10 +249,14 @@ class Scenario(_Section):
     schedule: ScheduleSection = ScheduleSection()
     run: RunSection = RunSection()
     sweep: SweepSection = SweepSection()
+    compare: CompareSection | None = None
     outputs: OutputsSection = OutputsSection()
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
+        if self.compare is not None and (self.schedule.kind != "matched" or self.sweep.forces_n is not None):
+            raise ValueError("compare.fixed_forces_n compares fixed forces with a matched schedule: it needs "
+                             "schedule.kind = 'matched' and no sweep.forces_n")
         if self.sweep.frequencies_hz is None and self.drive.frequency_hz is None and self.drive.profile_times_s is None:
             raise ValueError("no drive frequency: set drive.frequency_hz, a drive profile or sweep.frequencies_hz")
         if self.sweep.frequencies_hz is not None and self.drive.profile_times_s is not None:
@@ -257,8 +277,63 @@ class Scenario(_Section):
     @property
     def forces_n(self) -> list[float | None]:
         """The constant forces of the runs (None: the schedule section decides)."""
+        if self.compare is not None:  # the matched run first, then each fixed force
+            return [None, *_axis(self.compare.fixed_forces_n)]
         axis = _axis(self.sweep.forces_n)
         return axis if axis is not None else [self.schedule.force_n if self.schedule.kind == "constant" else None]
+
+    def resolved(self) -> dict[str, Any]:
+        """Every key with its value, defaults filled in (JSON-ready)."""
+        return self.model_dump(mode="json")
+
+
+class DesignSection(_Section):
+    """The paper's module design problem (eq. 29, :class:`fishsim.design.DesignProblem`) for each
+    bound mu; lengths in mm and the leg stiffness in N/mm as in the paper."""
+
+    mu: Annotated[list[Annotated[float, Field(gt=0, le=10, allow_inf_nan=False)]], Field(min_length=1, max_length=20)] = [0.1, 0.2]
+    l0_mm: PositiveFloat = 288.0
+    ra_max_mm: PositiveFloat = 100.0
+    rb_max_mm: PositiveFloat = 130.0
+    r_min_mm: PositiveFloat = 10.0
+    leg_stiffness_n_mm: PositiveFloat = 4.1
+    force_n: PositiveFloat = 60.0
+    reading: Literal["rebalanced", "constant_force", "spring_law", "single_leg"] = "rebalanced"
+
+    def problems(self):
+        """One :class:`fishsim.design.DesignProblem` per mu (SI).
+
+        Raises:
+            ValueError: bounds the design problem rejects (its message says why).
+        """
+        from fishsim.design import DesignProblem
+
+        return [DesignProblem(mu=m, l_0=self.l0_mm * 1e-3, r_a_max=self.ra_max_mm * 1e-3,
+                              r_b_max=self.rb_max_mm * 1e-3, r_min=self.r_min_mm * 1e-3,
+                              leg_stiffness=self.leg_stiffness_n_mm * 1e3, force=self.force_n,
+                              reading=self.reading) for m in self.mu]
+
+
+class ModuleOutputsSection(_Section):
+    """What a module scenario writes besides the design results (design.json)."""
+
+    figures: bool = True
+
+
+class ModuleScenario(_Section):
+    """The paper's module: figures 6-9 (:func:`fishsim.plots.write_module_figures`) and the
+    design results (:func:`fishsim.design.solve_design`) for each mu."""
+
+    kind: Literal["module"]
+    name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$")] = "module"
+    description: str = ""
+    design: DesignSection = DesignSection()
+    outputs: ModuleOutputsSection = ModuleOutputsSection()
+
+    @model_validator(mode="after")
+    def _valid_problem(self) -> ModuleScenario:
+        self.design.problems()  # a ValueError here becomes a ScenarioError naming the file
+        return self
 
     def resolved(self) -> dict[str, Any]:
         """Every key with its value, defaults filled in (JSON-ready)."""
@@ -278,16 +353,18 @@ def _location(loc: tuple[Any, ...]) -> str:
     return ".".join(parts) or "(top level)"
 
 
-def _explain(exc: ValidationError, source: str) -> ScenarioError:
+def _explain(exc: ValidationError, source: str, root: type[BaseModel] = Scenario) -> ScenarioError:
     lines = []
     for err in exc.errors(include_url=False)[:5]:
         where = _location(tuple(err.get("loc", ())))
         msg = err.get("msg", "invalid")
         if err.get("type") == "extra_forbidden":
-            model = Scenario
+            model = root
             for key in err["loc"][:-1]:
                 field = model.model_fields.get(key) if isinstance(key, str) else None
                 ann = getattr(field, "annotation", None)
+                ann = next((t for t in getattr(ann, "__args__", ()) if isinstance(t, type) and issubclass(t, BaseModel)),
+                           ann)  # an optional section: its model
                 model = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
                 if model is None:
                     break
@@ -298,23 +375,25 @@ def _explain(exc: ValidationError, source: str) -> ScenarioError:
     return ScenarioError(f"{source}: " + "; ".join(lines) + (f" (and {more} more)" if more > 0 else ""))
 
 
-def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario:
-    """Validate a parsed TOML mapping; ``source`` names it in errors.
+def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario | ModuleScenario:
+    """Validate a parsed TOML mapping; ``source`` names it in errors. ``kind = "module"`` gives a
+    :class:`ModuleScenario`, anything else (default ``"swim"``) a :class:`Scenario`.
 
     Raises:
         ScenarioError: anything invalid (file, key path and what is allowed in the message).
     """
     if not isinstance(data, dict):
         raise ScenarioError(f"{source}: a scenario must be a table of sections, got {type(data).__name__}")
+    root = ModuleScenario if data.get("kind") == "module" else Scenario
     try:
-        return Scenario.model_validate(data)
+        return root.model_validate(data)
     except ValidationError as exc:
-        raise _explain(exc, source) from None
+        raise _explain(exc, source, root) from None
     except (TypeError, ValueError, RecursionError) as exc:  # anything pydantic lets through
         raise ScenarioError(f"{source}: {exc}") from None
 
 
-def load_scenario(path: str | Path) -> Scenario:
+def load_scenario(path: str | Path) -> Scenario | ModuleScenario:
     """Read and validate a TOML scenario file.
 
     Raises:

@@ -10,7 +10,7 @@ import click
 import numpy as np
 
 from fishsim.cli import app
-from fishsim.scenario import ScenarioError, load_scenario
+from fishsim.scenario import ModuleScenario, ScenarioError, load_scenario
 
 
 @app.command("run")
@@ -26,15 +26,24 @@ from fishsim.scenario import ScenarioError, load_scenario
 @click.option("--no-rrd", is_flag=True, help="Write no Rerun recording.")
 def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume: bool,
                 rrd_path: Path | None, no_rrd: bool) -> None:
-    """Run SCENARIO_FILE: metrics table (CSV, Parquet), resolved scenario, figures and .rrd."""
+    """Run SCENARIO_FILE: metrics table (CSV, Parquet), resolved scenario, figures and .rrd.
+
+    Sweeps over (frequency, force) also write ridge.json (best force per frequency, modal match,
+    K_opt ∝ f^n); a [compare] scenario writes matched_vs_fixed.csv/.json and the speed and power
+    over time figures; a clamped head writes thrust_vs_frequency.png; a kind = "module" scenario
+    writes the paper's module figures and design.json.
+    """
     from tqdm import tqdm
 
     from fishsim.experiments.sweep import ProcessExecutor, SerialExecutor, run_sweep
-    from fishsim.plots_experiments import write_sweep_figures
+    from fishsim.plots_experiments import write_sweep_figures, write_thrust_figure
     from fishsim.viz import check_output_path
 
     scenario = load_scenario(scenario_file)
     out = out_dir if out_dir is not None else Path("results") / scenario.name
+    if isinstance(scenario, ModuleScenario):
+        _run_module(scenario, out)
+        return
     recordings: dict[str, Path] = {}
     if not no_rrd:
         # check the recording paths before any run starts, so a bad path loses nothing
@@ -53,16 +62,106 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
 
         result = run_sweep(scenario, out, executor=executor, resume=resume, progress=progress)
     figures = []
-    if scenario.outputs.figures:
-        head = scenario.fish.head
-        drive = "held" if scenario.drive.kind == "angle" else "free"
-        figures = write_sweep_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head, drive)
+    head = scenario.fish.head
+    drive = "held" if scenario.drive.kind == "angle" else "free"
+    if scenario.compare is not None:
+        figures = _matched_vs_fixed(scenario, result.rows, out)
+    elif scenario.outputs.figures:
+        if head == "clamped":
+            figures = [write_thrust_figure(result.rows, out)]
+        else:
+            figures = write_sweep_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head, drive)
+    if scenario.compare is None and head == "free" and len(scenario.frequencies_hz) >= 2 \
+            and len(scenario.forces_n) >= 3:
+        _ridge(scenario, result.rows, out, drive)
     failed = sum(1 for r in result.rows if r["status"] != "ok")
     click.echo(f"{len(result.rows)} rows ({result.n_ran} runs ran, {result.n_skipped} resumed, {failed} failed) "
                f"-> {result.csv_path}")
     for p in figures:
         click.echo(f"figure: {p}")
     _record_extremes(scenario, result.rows, recordings)
+
+
+def _ridge(scenario, rows, out: Path, drive: str) -> None:
+    """Print the ridge (best force per frequency, modal match, K_opt ∝ f^n) and write ridge.json."""
+    import json
+
+    from fishsim.experiments.ridge import ridge_analysis
+    from fishsim.plots_experiments import grid_from_rows
+
+    freqs, forces, speed = grid_from_rows(rows, "mean_speed_m_s")
+    result = ridge_analysis(freqs, forces, speed, scenario.fish.spec(), scenario.fluid.spec(), "free", drive)
+    (out / "ridge.json").write_text(json.dumps(result.as_dict(), indent=2) + "\n")
+    for line in result.summary_lines():
+        click.echo(line)
+    click.echo(f"ridge: {out / 'ridge.json'}")
+
+
+def _matched_vs_fixed(scenario, rows, out: Path) -> list[Path]:
+    """Table (CSV + JSON) of matched vs best fixed force per step; speed/power over time figures."""
+    import dataclasses
+    import json
+
+    from fishsim.experiments.compare import compare_matched_fixed, period_mean_series
+    from fishsim.experiments.sweep import RunPoint, simulate_point
+    from fishsim.plots_experiments import write_matched_vs_fixed_figures
+
+    ok = [r for r in rows if r["status"] == "ok"]
+    try:
+        cmp = compare_matched_fixed(ok)
+    except ValueError as exc:
+        click.echo(f"no matched-vs-fixed comparison: {exc}")
+        return []
+    table = cmp.table()
+    path = out / "matched_vs_fixed.csv"
+    with path.open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(table[0]))
+        w.writeheader()
+        w.writerows(table)
+    summary = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in dataclasses.asdict(cmp).items()}
+    (out / "matched_vs_fixed.json").write_text(json.dumps(summary, indent=2) + "\n")
+    for line in cmp.summary_lines():
+        click.echo(line)
+    click.echo(f"table: {path}")
+    if not scenario.outputs.figures:
+        return [path]
+    series = {}
+    for label, force in ((f"matched (detuning {scenario.schedule.detuning:g})", None),
+                         (f"best fixed {cmp.best_fixed_force_n:g} N", cmp.best_fixed_force_n)):
+        tr = simulate_point(scenario, RunPoint(-1, None, force))
+        heading = float(np.arctan2(np.mean(np.sin(tr.base_pose[:, 2])), np.mean(np.cos(tr.base_pose[:, 2]))))
+        speed = tr.base_velocity_world[:, :2] @ np.array([np.cos(heading), np.sin(heading)])
+        series[label] = {"t": tr.t, "frequency": tr.drive_frequency,
+                         "speed": period_mean_series(tr.t, speed, tr.drive_frequency),
+                         "power": period_mean_series(tr.t, tr.drive_power, tr.drive_frequency),
+                         "force": tr.force_command.reshape(len(tr.t), -1).mean(axis=1)}
+    return [path, *write_matched_vs_fixed_figures(series, out)]
+
+
+def _run_module(scenario: ModuleScenario, out: Path) -> None:
+    """The paper's module figures (figs. 6-9) and the design results for each mu (design.json)."""
+    import json
+
+    from fishsim.design import solve_design
+    from fishsim.plots import write_module_figures
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "resolved_scenario.json").write_text(json.dumps(scenario.resolved(), indent=2) + "\n")
+    results = []
+    for problem in scenario.design.problems():
+        res = solve_design(problem)
+        results.append({"mu": res.mu, "success": res.success, "message": res.message, "r_a_m": res.r_a,
+                        "r_b_m": res.r_b, "L_c_m": res.L_c, "Ka_over_Kp": res.Ka_over_Kp,
+                        "dKa_over_Ka0": res.dKa_over_Ka0, "reading": res.reading, "force_n": res.force,
+                        "unique": res.uniqueness.unique})
+        click.echo(f"design mu = {res.mu:g}: " + (f"r_a = {res.r_a * 1e3:.2f} mm, r_b = {res.r_b * 1e3:.2f} mm, "
+                                                  f"L_c = {res.L_c * 1e3:.2f} mm, K_a/K_p = {res.Ka_over_Kp:.4g}"
+                                                  if res.success else res.message))
+    (out / "design.json").write_text(json.dumps({"results": results, "units": "SI (m, N)"}, indent=2) + "\n")
+    click.echo(f"design results: {out / 'design.json'}")
+    if scenario.outputs.figures:
+        for p in write_module_figures(out, scenario.design.reading):
+            click.echo(f"figure: {p}")
 
 
 def _record_extremes(scenario, rows, recordings: dict[str, Path]) -> None:
@@ -102,6 +201,8 @@ def plan_command(scenario_file: Path, csv_path: Path | None) -> None:
     from fishsim.modes import FrequencyOutOfBandError, plan_forces
 
     scenario = load_scenario(scenario_file)
+    if isinstance(scenario, ModuleScenario):
+        raise ScenarioError(f"{scenario_file}: kind = 'module' has no drive to plan for (use fishsim run)")
     drive = scenario.drive
     if drive.profile_times_s is not None:
         times, freqs = list(drive.profile_times_s), list(drive.profile_frequencies_hz)
@@ -112,7 +213,7 @@ def plan_command(scenario_file: Path, csv_path: Path | None) -> None:
     held = "held" if drive.kind == "angle" else "free"
     try:
         table = plan_forces(scenario.fish.spec(), freqs, head=head, drive=held, fluid=scenario.fluid.spec(),
-                            profile=scenario.schedule.profile)
+                            profile=scenario.schedule.profile, detuning=scenario.schedule.detuning)
     except FrequencyOutOfBandError as exc:
         raise ScenarioError(f"{scenario_file}: {exc}") from None
     n = scenario.fish.n_modules

@@ -78,7 +78,7 @@ def _schedule(scenario: Scenario, point: RunPoint):
              else sorted(set(scenario.drive.profile_frequencies_hz or [scenario.drive.frequency_hz])))
     try:
         table = plan_forces(scenario.fish.spec(), freqs, head=head, drive=drive, fluid=scenario.fluid.spec(),
-                            profile=sched.profile)
+                            profile=sched.profile, detuning=sched.detuning)
     except FrequencyOutOfBandError as exc:
         raise ScenarioError(f"scenario {scenario.name!r}: schedule.kind = 'matched': {exc}") from None
     if len(freqs) == 1:
