@@ -45,6 +45,8 @@ __all__ = [
     "DEFAULT_RATE_HZ",
     "TIMELINE",
     "OutputPathError",
+    "ViewerStreamError",
+    "DEFAULT_VIEWER_PORT",
     "FishGeometry",
     "LoggedRecording",
     "check_output_path",
@@ -54,9 +56,12 @@ __all__ = [
     "log_trajectory",
     "open_recording",
     "close_recording",
+    "viewer_url",
+    "check_connect_url",
     "find_viewer",
     "read_recording",
     "read_recording_summary",
+    "read_blueprint_layout",
     "render_replay_png",
 ]
 
@@ -67,6 +72,12 @@ TIMELINE = "sim_time"
 """Name of the simulation-time timeline (a Rerun duration timeline, s)."""
 
 APPLICATION_ID = "fishsim"
+
+DEFAULT_VIEWER_PORT = 9876
+"""Port a Rerun viewer (and ``rerun.spawn``) listens on for SDK streams by default."""
+
+_STREAM_TIMEOUT_S = 10.0
+"""How long closing a live stream waits for the viewer to take the data, s."""
 
 # Colours (RGB 0-255).
 _BODY_COLOUR = (70, 130, 180)
@@ -84,6 +95,10 @@ _ARROW_LENGTH = 0.1
 
 class OutputPathError(ValueError):
     """An output path for a recording that cannot be written; the message says why."""
+
+
+class ViewerStreamError(ValueError):
+    """A live viewer stream that cannot be opened or was lost (bad URL, nothing listening)."""
 
 
 def check_output_path(path: str | Path) -> Path:
@@ -254,23 +269,47 @@ def _leg_colours(force: NDArray[np.float64], force_max: float) -> NDArray[np.uin
 
 
 # ---------------------------------------------------------------------- blueprint
-def default_blueprint():  # -> rerun.blueprint.Blueprint
-    """The default layout: the fish's top view (tab: metadata) beside stacked time-series panels."""
+def default_blueprint(fish_bounds: tuple[tuple[float, float], tuple[float, float]] | None = None):
+    """The default layout: the fish's top view (tab: metadata) beside stacked time-series panels.
+
+    One panel per unit, so no series is flattened by another's scale (the drive phase's 0..2 pi
+    beside a torque of a few N m, the start-up thrust beside a speed of 0.5 m/s).
+
+    Args:
+        fish_bounds: ((x_min, x_max), (y_min, y_max)) world region the fish view shows, m;
+            None lets the viewer fit whatever it sees first.
+
+    Returns:
+        A ``rerun.blueprint.Blueprint``.
+    """
     import rerun.blueprint as rrb
 
-    fish_view = rrb.Spatial2DView(origin="/fish", name="Fish (top view, m)")
+    bounds = None if fish_bounds is None else rrb.VisualBounds2D(x_range=fish_bounds[0], y_range=fish_bounds[1])
+    fish_view = rrb.Spatial2DView(origin="/fish", name="Fish (top view, m)", visual_bounds=bounds)
     meta_view = rrb.TextDocumentView(origin="/meta", name="Metadata")
     panels = [
         rrb.TimeSeriesView(origin="/series/joint_angle", name="Joint angles (rad)"),
         rrb.TimeSeriesView(origin="/series/stiffness", name="Stiffness K, K_a, K_p (N m/rad)"),
         rrb.TimeSeriesView(origin="/series/force", name="Forces: commanded, driver, leg (N)"),
-        rrb.TimeSeriesView(origin="/series/drive", name="Drive: angle, phase (rad), torque (N m), power (W)"),
-        rrb.TimeSeriesView(origin="/series/motion", name="Forward speed (m/s), thrust (N)"),
+        rrb.TimeSeriesView(origin="/series/drive", contents=["$origin/angle", "$origin/phase"],
+                           name="Drive angle, drive phase (rad)"),
+        rrb.TimeSeriesView(origin="/series/drive", contents=["$origin/torque", "$origin/power"],
+                           name="Drive torque (N m), power (W)"),
+        rrb.TimeSeriesView(origin="/series/motion/forward_speed", name="Forward speed (m/s)"),
+        rrb.TimeSeriesView(origin="/series/motion/thrust", name="Lighthill thrust (N)"),
     ]
     return rrb.Blueprint(
         rrb.Horizontal(rrb.Tabs(fish_view, meta_view), rrb.Vertical(*panels), column_shares=[3, 2]),
         collapse_panels=True,
     )
+
+
+def _fish_bounds(geo: "FishGeometry", paths: Sequence[NDArray[np.float64]], margin: float = 0.05):
+    """((x_min, x_max), (y_min, y_max)) around every outline, the fin and the paths, m, padded by ``margin``."""
+    xy = np.concatenate([geo.body_outline.reshape(-1, 2), geo.fin.reshape(-1, 2), *[np.reshape(p, (-1, 2)) for p in paths]])
+    low, high = xy.min(axis=0), xy.max(axis=0)
+    pad = margin * float(np.max(high - low))
+    return ((float(low[0] - pad), float(high[0] + pad)), (float(low[1] - pad), float(high[1] + pad)))
 
 
 # ---------------------------------------------------------------------- logging
@@ -304,61 +343,147 @@ def _modes_text(frequencies: Sequence[float]) -> str:
     return f"# Modal frequencies\n\n| mode | frequency (Hz) |\n|---|---|\n{rows}\n"
 
 
-def _open_stream(path_or_stream):  # -> tuple[RecordingStream, Path | None]
+def _open_stream(path_or_stream, blueprint):  # -> tuple[RecordingStream, Path | None]
     import rerun as rr
 
     if isinstance(path_or_stream, rr.RecordingStream):
-        path_or_stream.send_blueprint(default_blueprint(), make_active=False, make_default=True)
+        path_or_stream.send_blueprint(blueprint, make_active=True, make_default=True)
         return path_or_stream, None
     path = check_output_path(path_or_stream)
     rec = rr.RecordingStream(APPLICATION_ID)
-    rec.save(path, default_blueprint=default_blueprint())
+    rec.save(path, default_blueprint=blueprint)
     return rec, path
 
 
-def open_recording(path: str | Path | None = None, *, spawn: bool = False, connect_url: str | None = None):
-    """A ``rerun.RecordingStream`` writing to any of a file, a spawned viewer and a viewer at a URL.
+def viewer_url(port: int = DEFAULT_VIEWER_PORT, host: str = "127.0.0.1") -> str:
+    """The gRPC URL an SDK streams to for a viewer or ``rerun --serve-grpc`` on ``host:port``."""
+    return f"rerun+http://{host}:{int(port)}/proxy"
+
+
+def check_connect_url(url: str, *, timeout_s: float = 2.0) -> str:
+    """Check a viewer URL before a run: Rerun accepts it and something listens at its host and port.
 
     Args:
-        path: a ``.rrd`` file (checked with :func:`check_output_path` first) or None.
-        spawn: start a local Rerun viewer (the SDK's ``rerun`` executable) and stream to it.
-        connect_url: stream to a running viewer at this gRPC URL (``rerun+http://host:9876/proxy``).
+        url: ``rerun+http://HOST:PORT/proxy`` (also ``rerun+https://``, ``rerun://``).
+        timeout_s: how long to try the TCP connection, s.
+
+    Returns:
+        ``url`` unchanged.
 
     Raises:
-        OutputPathError: bad ``path``. ValueError: no destination at all.
+        ViewerStreamError: Rerun rejects the URL (its message, and the allowed form), or no
+            server accepts a connection at its host and port (start a viewer first).
+    """
+    import socket
+    from urllib.parse import urlsplit
+
+    import rerun as rr
+
+    if not isinstance(url, str) or not url:
+        raise ViewerStreamError(f"viewer URL must be text like {viewer_url()}, got {url!r}")
+    try:
+        rr.GrpcSink(url)  # Rerun's own URL parser (creating a sink connects nothing)
+    except RuntimeError as exc:
+        raise ViewerStreamError(f"bad viewer URL {url!r} ({exc}); allowed: rerun+http://HOST:PORT/proxy, "
+                                f"rerun+https://HOST:PORT/proxy or rerun://HOST:PORT/proxy") from None
+    parts = urlsplit(url)
+    default_port = 443 if parts.scheme in ("rerun", "rerun+https") else 80
+    host, port = parts.hostname or "127.0.0.1", parts.port or default_port
+    try:
+        socket.create_connection((host, port), timeout=timeout_s).close()
+    except OSError as exc:
+        raise ViewerStreamError(
+            f"nothing listens at {url} ({exc.strerror or exc}): start a viewer first (`rerun`, or headless "
+            f"`rerun --serve-grpc --port {port}` / `rerun --save FILE.rrd --port {port}`), or use --spawn"
+        ) from None
+    return url
+
+
+def open_recording(path: str | Path | None = None, *, spawn: bool = False, connect_url: str | None = None,
+                   port: int = DEFAULT_VIEWER_PORT):
+    """A ``rerun.RecordingStream`` writing to any of a file, a spawned viewer and a viewer at a URL.
+
+    Every destination is checked before the stream is made (so before a run that logs to it):
+    the path with :func:`check_output_path`, the URL with :func:`check_connect_url`, and a spawned
+    viewer must be found (:func:`find_viewer`) and be listening on ``port`` once started.
+
+    Args:
+        path: a ``.rrd`` file or None.
+        spawn: start a local Rerun viewer (the SDK's ``rerun`` executable, :func:`find_viewer`)
+            listening on ``port`` and stream to it; a viewer already listening there is reused.
+        connect_url: stream to a running viewer (or gRPC server) at this URL
+            (``rerun+http://host:9876/proxy``).
+        port: TCP port of the spawned viewer.
+
+    Raises:
+        OutputPathError: bad ``path``. ViewerStreamError: bad URL, nothing listening, no viewer
+        executable or the spawned one did not start (no display). ValueError: no destination.
     """
     import rerun as rr
 
     if path is None and not spawn and connect_url is None:
         raise ValueError("a recording needs a destination: a .rrd path, spawn=True or a connect_url")
     checked = None if path is None else check_output_path(path)
+    if connect_url is not None:
+        check_connect_url(connect_url)
+    spawned_url = viewer_url(port) if spawn else None
     rec = rr.RecordingStream(APPLICATION_ID)
-    sinks = []
     if spawn:
-        rr.spawn(connect=False, recording=rec)  # starts the viewer listening on the default port
-        sinks.append(rr.GrpcSink())
-    if connect_url is not None and not (spawn and connect_url == "rerun+http://127.0.0.1:9876/proxy"):
-        sinks.append(rr.GrpcSink(connect_url))
+        viewer = find_viewer()
+        if viewer is None:
+            raise ViewerStreamError("cannot spawn a viewer: no Rerun viewer executable `rerun` beside Python or on "
+                                    "PATH (it comes with rerun-sdk 0.41: pip install 'rerun-sdk>=0.41,<0.42')")
+        # Blocks until the viewer listens (or gives up after a few seconds with a warning only).
+        rr.spawn(port=port, connect=False, executable_path=viewer, recording=rec)
+        try:
+            check_connect_url(spawned_url)
+        except ViewerStreamError:
+            display = bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+            raise ViewerStreamError(
+                f"the spawned viewer ({viewer}) is not listening on port {port}"
+                + ("" if display else " (no display: DISPLAY and WAYLAND_DISPLAY are unset)")
+                + "; write a .rrd and open it later, or --connect to a running viewer"
+            ) from None
+    sinks = []
+    for url in dict.fromkeys(u for u in (spawned_url, connect_url) if u is not None):  # one sink per URL
+        sinks.append(rr.GrpcSink(url))
     if checked is not None:
         sinks.append(rr.FileSink(checked))
-    rec.set_sinks(*sinks, default_blueprint=default_blueprint())
+    # No blueprint here: log_trajectory sends the default one (with the run's view bounds).
+    rec.set_sinks(*sinks)
     return rec
 
 
-def close_recording(recording) -> None:
-    """Flush a stream from :func:`open_recording` and close its sinks (finalises a .rrd file)."""
-    recording.flush()
+def close_recording(recording, *, timeout_s: float = _STREAM_TIMEOUT_S) -> None:
+    """Flush a stream from :func:`open_recording` and close its sinks (finalises a .rrd file).
+
+    Raises:
+        ViewerStreamError: a live viewer did not take the data within ``timeout_s`` (it went
+            away or never answered); the sinks are closed all the same, a file is complete.
+    """
+    try:
+        recording.flush(timeout_sec=timeout_s)
+    except RuntimeError as exc:  # what rerun raises when a gRPC sink cannot deliver
+        recording.disconnect()
+        raise ViewerStreamError(f"the live viewer stream failed: {exc}") from None
     recording.disconnect()
 
 
 def find_viewer() -> str | None:
-    """Path of the Rerun viewer executable (``rerun``, installed with rerun-sdk), or None."""
+    """Path of the Rerun viewer executable (``rerun``, installed with rerun-sdk), or None.
+
+    Looked for beside the running Python and in its environment's scripts folder (a venv's
+    ``bin`` works without activating it), then on PATH.
+    """
     import shutil
     import sys
 
-    beside_python = Path(sys.executable).parent / "rerun"
-    if beside_python.is_file() and os.access(beside_python, os.X_OK):
-        return str(beside_python)
+    name = "rerun.exe" if sys.platform == "win32" else "rerun"
+    scripts = "Scripts" if sys.platform == "win32" else "bin"
+    for folder in (Path(sys.executable).parent, Path(sys.prefix) / scripts):
+        candidate = folder / name
+        if candidate.is_file() and os.access(candidate, os.X_OK):
+            return str(candidate)
     return shutil.which("rerun")
 
 
@@ -412,12 +537,15 @@ def log_trajectory(
         if not isinstance(text, str):
             raise ValueError(f"metadata[{name!r}] must be text (str), got {type(text).__name__}")
     idx = sample_indices(trajectory.t, rate_hz)
-    rec, path = _open_stream(path_or_stream)
+    if not isinstance(path_or_stream, rr.RecordingStream):
+        check_output_path(path_or_stream)  # before the geometry work: a bad path fails at once
+    geo = fish_geometry(fm, trajectory.q[idx])
+    bounds = _fish_bounds(geo, [trajectory.head_position[idx], trajectory.tail_position[idx]])
+    rec, path = _open_stream(path_or_stream, default_blueprint(bounds))
 
     n, s, k = spec.n_modules, spec.n_bodies, idx.size
     t = trajectory.t[idx]
     time = [rr.TimeColumn(TIMELINE, duration=t)]
-    geo = fish_geometry(fm, trajectory.q[idx])
 
     # --- static metadata
     run_text = (f"# Run\n\nintegrator {trajectory.integrator}, dt = {trajectory.dt:g} s, record every "
@@ -563,6 +691,67 @@ def read_recording_summary(path: str | Path) -> dict[str, object]:
     if not recordings:
         raise ValueError(f"{str(path)!r} holds no recording (only {len(blueprints)} blueprint(s))")
     return {"application_id": recordings[0].application_id, "recordings": len(recordings), "blueprints": len(blueprints)}
+
+
+def read_blueprint_layout(path: str | Path) -> dict[str, object]:
+    """The view layout of the last blueprint in a .rrd, read back with ``rerun.chunk.RrdReader``.
+
+    This is what the viewer lays out when it opens the file (the newest default blueprint).
+
+    Returns:
+        A tree of dicts: a container is {"container": "tabs" | "horizontal" | "vertical" |
+        "grid", "column_shares": list[float] | None, "contents": [children]}; a view is
+        {"view": Rerun's class ("2D", "TimeSeries", "TextDocument"), "name": str, "origin": str,
+        "contents": [entity queries], "visual_bounds": {"x_range": [lo, hi], "y_range": [lo, hi]}
+        or None}.
+
+    Raises:
+        FileNotFoundError: no file. ValueError: the file holds no blueprint.
+    """
+    import uuid
+
+    from rerun.chunk import RrdReader
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"no recording at {str(path)!r}")
+    reader = RrdReader(p)
+    blueprints = reader.blueprints()
+    if not blueprints:
+        raise ValueError(f"{str(path)!r} holds no blueprint")
+    rows: dict[str, dict[str, object]] = {}  # entity -> component -> last value
+    for chunk in reader.stream(store=blueprints[-1]):
+        batch = chunk.to_record_batch()
+        target = rows.setdefault(chunk.entity_path, {})
+        for i, name in enumerate(batch.schema.names):
+            if ":" in name:  # components (Archetype:field), not row ids or log times
+                values = batch.column(i).to_pylist()
+                if values:
+                    target[name] = values[-1]
+
+    def first(entity: str, component: str):
+        value = rows.get(entity, {}).get(component)
+        return value[0] if isinstance(value, list) and value else value
+
+    kinds = {1: "tabs", 2: "horizontal", 3: "vertical", 4: "grid"}
+
+    def node(entity: str) -> dict[str, object]:
+        if entity.startswith("/view/"):
+            bounds = first(f"{entity}/VisualBounds2D", "VisualBounds2D:range")
+            return {"view": first(entity, "ViewBlueprint:class_identifier"),
+                    "name": first(entity, "ViewBlueprint:display_name"),
+                    "origin": first(entity, "ViewBlueprint:space_origin"),
+                    "contents": rows.get(f"{entity}/ViewContents", {}).get("ViewContents:query"),
+                    "visual_bounds": bounds}
+        shares = rows.get(entity, {}).get("ContainerBlueprint:col_shares")
+        children = rows.get(entity, {}).get("ContainerBlueprint:contents") or []
+        return {"container": kinds.get(first(entity, "ContainerBlueprint:container_kind")),
+                "column_shares": shares, "contents": [node("/" + c) for c in children]}
+
+    root = first("/viewport", "ViewportBlueprint:root_container")
+    if root is None:
+        raise ValueError(f"{str(path)!r}: its blueprint has no viewport root container")
+    return node(f"/container/{uuid.UUID(bytes=bytes(root))}")
 
 
 def render_replay_png(path: str | Path, png: str | Path, *, n_frames: int = 3, start: float = 0.0,

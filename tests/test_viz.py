@@ -285,3 +285,231 @@ def test_cli_rejects_bad_paths_before_running(tmp_path: Path, capsys) -> None:
     assert "is not a readable Rerun recording" in capsys.readouterr().err
     assert main(["replay", str(tmp_path / "none.rrd")]) == 1
     assert "no recording at" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------------- blueprint
+def test_default_blueprint_lays_out_the_fish_view_beside_stacked_time_series(run, recording) -> None:
+    """Read back from the .rrd: what the viewer opens (the layout seen in docs/replay_viewer.png)."""
+    fm, tr = run
+    path, _, _ = recording
+    layout = viz.read_blueprint_layout(path)
+    assert layout["container"] == "horizontal" and layout["column_shares"] == [3.0, 2.0]
+    tabs, stack = layout["contents"]
+    assert tabs["container"] == "tabs" and stack["container"] == "vertical"
+    fish_view, meta_view = tabs["contents"]
+    assert (fish_view["view"], fish_view["origin"]) == ("2D", "/fish")
+    assert (meta_view["view"], meta_view["origin"]) == ("TextDocument", "/meta")
+    assert [v["view"] for v in stack["contents"]] == ["TimeSeries"] * 7
+    origins = [(v["origin"], tuple(v["contents"])) for v in stack["contents"]]
+    assert origins == [
+        ("/series/joint_angle", ("$origin/**",)), ("/series/stiffness", ("$origin/**",)),
+        ("/series/force", ("$origin/**",)), ("/series/drive", ("$origin/angle", "$origin/phase")),
+        ("/series/drive", ("$origin/torque", "$origin/power")), ("/series/motion/forward_speed", ("$origin/**",)),
+        ("/series/motion/thrust", ("$origin/**",)),
+    ]
+    # Every time-series entity is shown by some panel, none by two.
+    data = viz.read_recording(path)
+    series = [e for e in data if e.startswith("/series/")]
+    shown = {e: sum(1 for o, c in origins if e.startswith(o + "/") and any(q == "$origin/**" or e == o + q[7:] for q in c)
+                    or (e == o and "$origin/**" in c)) for e in series}
+    assert shown == dict.fromkeys(series, 1)
+    # The fish view's bounds hold the whole head and tail paths and every body outline.
+    bounds = fish_view["visual_bounds"]
+    geo = viz.fish_geometry(fm, tr.q)
+    xy = np.concatenate([tr.head_position[:, :2], tr.tail_position[:, :2], geo.body_outline.reshape(-1, 2)])
+    assert bounds["x_range"][0] < xy[:, 0].min() and xy[:, 0].max() < bounds["x_range"][1]
+    assert bounds["y_range"][0] < xy[:, 1].min() and xy[:, 1].max() < bounds["y_range"][1]
+
+
+# ---------------------------------------------------------------------- live streams
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _rerun_binary() -> Path:
+    """The SDK's viewer binary itself (venv/bin/rerun is a Python wrapper that would outlive a kill)."""
+    import rerun_cli
+
+    return Path(rerun_cli.__file__).parent / "rerun"
+
+
+def _wait_listening(port: int, timeout_s: float = 20.0) -> None:
+    import socket
+    import time
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=0.5).close()
+            return
+        except OSError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.05)
+
+
+def _wait_rows(path: Path, entity: str, rows: int, timeout_s: float = 20.0) -> dict:
+    """Read a .rrd that a server is still writing until ``entity`` has ``rows`` rows."""
+    import time
+    import warnings
+
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")  # "no footer": the server has not closed the file yet
+                data = viz.read_recording(path)
+            if entity in data and len(data[entity]["sim_time"]) == rows:
+                return data
+        except (OSError, ValueError, RuntimeError):
+            pass
+        if time.monotonic() > deadline:
+            raise AssertionError(f"{entity} did not reach {rows} rows in {path} within {timeout_s} s")
+        time.sleep(0.1)
+
+
+def _assert_same_recording(streamed: dict, written: dict) -> None:
+    assert set(streamed) == set(written)
+    for entity in ("/series/joint_angle", "/series/force/leg", "/fish/legs", "/fish/trace/tail"):
+        for column, values in written[entity].items():
+            if column == "static":
+                continue
+            np.testing.assert_array_equal(np.asarray(streamed[entity][column]), np.asarray(values), err_msg=entity)
+
+
+def test_connect_streams_a_run_to_a_grpc_server_end_to_end(tmp_path: Path, capsys) -> None:
+    """A real headless server (`rerun --save FILE --port P`: the SDK's binary, gRPC in, .rrd out).
+
+    `fishsim record OUT --connect URL` writes a file and streams the same run; the server's file must
+    hold the same entities and exactly the same values (same float32 / float64 data, no tolerance).
+    """
+    import signal
+    import subprocess
+    import warnings
+
+    from fishsim.cli import main
+
+    port = _free_port()
+    received = tmp_path / "received.rrd"
+    server = subprocess.Popen([str(_rerun_binary()), "--save", str(received), "--port", str(port)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        _wait_listening(port)
+        url = viz.viewer_url(port)
+        out = tmp_path / "swim.rrd"
+        assert main(["record", str(out), "--connect", url, "--duration", "0.4", "--dt", "4e-3", "--rate", "25"]) == 0
+        assert f"to {out}, {url};" in capsys.readouterr().out
+        streamed = _wait_rows(received, "/series/joint_angle", 11)
+    finally:
+        server.send_signal(signal.SIGINT)
+        server.wait(20)
+    _assert_same_recording(streamed, viz.read_recording(out))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        assert viz.read_blueprint_layout(received) == viz.read_blueprint_layout(out)  # the layout arrives too
+
+
+def test_connect_fails_before_the_run_when_nothing_listens_or_the_url_is_bad(tmp_path: Path, capsys) -> None:
+    from fishsim.cli import main
+
+    url = viz.viewer_url(_free_port())  # nothing listens on a port just freed
+    out = tmp_path / "a.rrd"
+    assert main(["record", str(out), "--connect", url, "--duration", "100"]) == 1  # a 100 s run would not end here
+    err = capsys.readouterr().err
+    assert f"nothing listens at {url}" in err and "rerun --serve-grpc" in err and not out.exists()
+    assert main(["record", "--connect", "http://127.0.0.1:9876", "--duration", "100"]) == 1
+    err = capsys.readouterr().err
+    assert "bad viewer URL 'http://127.0.0.1:9876'" in err and "rerun+http://HOST:PORT/proxy" in err
+    with pytest.raises(viz.ViewerStreamError, match="Unexpected URI"):
+        viz.check_connect_url("rerun+http://127.0.0.1:9876")  # no /proxy
+
+
+def _fake_viewer(tmp_path: Path, body: str) -> Path:
+    script = tmp_path / "rerun"
+    script.write_text(f"#!/bin/sh\necho $$ > {tmp_path / 'viewer.pid'}\n{body}\n")
+    script.chmod(0o755)
+    return script
+
+
+def test_spawn_starts_the_found_viewer_and_streams_to_it(tmp_path: Path, monkeypatch, capsys) -> None:
+    """The "viewer" spawned is the SDK's binary in its headless save mode, started exactly as rerun.spawn
+    starts a viewer (same arguments, same port), so the run that reaches it can be read back."""
+    import signal
+
+    from fishsim.cli import main
+
+    received = tmp_path / "spawned.rrd"
+    viewer = _fake_viewer(tmp_path, f'exec {_rerun_binary()} --save {received} "$@"')
+    monkeypatch.setattr(viz, "find_viewer", lambda: str(viewer))
+    port = _free_port()
+    try:
+        assert main(["record", "--spawn", "--port", str(port), "--duration", "0.4", "--dt", "4e-3", "--rate", "25"]) == 0
+        assert f"to spawned viewer (port {port})" in capsys.readouterr().out
+        streamed = _wait_rows(received, "/series/joint_angle", 11)
+    finally:
+        pid_file = tmp_path / "viewer.pid"
+        if pid_file.exists():
+            os.kill(int(pid_file.read_text()), signal.SIGINT)
+    assert len(streamed["/fish/legs"]["sim_time"]) == 11 and "/meta/modes" in streamed
+
+
+def test_spawn_says_why_when_no_viewer_can_start(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setattr(viz, "find_viewer", lambda: None)
+    with pytest.raises(viz.ViewerStreamError, match="no Rerun viewer executable"):
+        viz.open_recording(spawn=True, port=_free_port())
+    # A viewer that dies at once (as the native one does without a display) never listens.
+    monkeypatch.setattr(viz, "find_viewer", lambda: str(_fake_viewer(tmp_path, "exit 1")))
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    port = _free_port()
+    with pytest.raises(viz.ViewerStreamError, match=f"not listening on port {port} \\(no display"):
+        viz.open_recording(spawn=True, port=port)
+
+
+# ---------------------------------------------------------------------- replay with a viewer
+def test_find_viewer_finds_the_sdk_viewer_in_the_venv_and_on_path(tmp_path: Path, monkeypatch) -> None:
+    import subprocess
+    import sys
+
+    found = viz.find_viewer()
+    assert found is not None and Path(found).parent == Path(sys.executable).parent  # venv bin, not activated
+    version = subprocess.run([found, "--version"], capture_output=True, text=True, timeout=60).stdout
+    assert version.startswith("rerun-cli 0.41.")
+    # Elsewhere: PATH is searched when Python's folder has no viewer.
+    monkeypatch.setattr(sys, "executable", str(tmp_path / "python"))
+    monkeypatch.setattr(sys, "prefix", str(tmp_path))
+    on_path = tmp_path / "path_bin"
+    on_path.mkdir()
+    monkeypatch.setenv("PATH", str(on_path))
+    assert viz.find_viewer() is None
+    fake = on_path / "rerun"
+    fake.write_text("#!/bin/sh\n")
+    fake.chmod(0o755)
+    assert viz.find_viewer() == str(fake)
+
+
+def test_replay_starts_the_viewer_with_the_file(recording, monkeypatch, capsys) -> None:
+    import subprocess
+
+    from fishsim.cli import main
+    from fishsim.cli import replay as replay_cli
+
+    path, _, _ = recording
+    started: list[list[str]] = []
+    monkeypatch.setattr(viz, "find_viewer", lambda: "/opt/venv/bin/rerun")
+    monkeypatch.setattr(replay_cli, "_has_display", lambda: True)
+    monkeypatch.setattr(subprocess, "Popen", lambda command, **kwargs: started.append(command))
+    monkeypatch.setattr(subprocess, "call", lambda command, **kwargs: started.append(command) or 0)
+    assert main(["replay", str(path)]) == 0
+    assert f"opened {path} in the Rerun viewer: /opt/venv/bin/rerun {path}" in capsys.readouterr().out
+    assert main(["replay", str(path), "--web"]) == 0
+    assert started == [["/opt/venv/bin/rerun", str(path)], ["/opt/venv/bin/rerun", "--web-viewer", str(path)]]
+    # A viewer but no display: nothing started, says why and how.
+    monkeypatch.setattr(replay_cli, "_has_display", lambda: False)
+    assert main(["replay", str(path)]) == 0
+    printed = capsys.readouterr().out
+    assert "no display" in printed and "fishsim replay --web" in printed and len(started) == 2

@@ -22,7 +22,7 @@ import click
 
 from fishsim.cli import app
 
-_DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"
+_DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"  # = fishsim.viz.viewer_url() (not imported at CLI load)
 
 
 def _positive(ctx: click.Context, param: click.Parameter, value):
@@ -44,11 +44,14 @@ def _positive(ctx: click.Context, param: click.Parameter, value):
 @click.option("--rate", type=float, default=50.0, show_default=True, callback=_positive,
               help="Logging rate, samples per simulated second.")
 @click.option("--fluid-arrows/--no-fluid-arrows", default=True, show_default=True, help="Draw fluid force arrows.")
-@click.option("--spawn", is_flag=True, help="Also stream to a newly started Rerun viewer.")
+@click.option("--spawn", is_flag=True, help="Also stream to a newly started Rerun viewer (needs a display).")
+@click.option("--port", type=click.IntRange(1, 65535), default=9876, show_default=True,
+              help="Port of the viewer --spawn starts (one already listening there is reused).")
 @click.option("--connect", "connect_url", is_flag=False, flag_value=_DEFAULT_URL, default=None,
-              help=f"Also stream to a running viewer at this gRPC URL (flag alone: {_DEFAULT_URL}).")
+              help=f"Also stream to a running viewer or `rerun --serve-grpc` at this gRPC URL "
+                   f"(flag alone: {_DEFAULT_URL}).")
 def record_command(out: Path | None, duration: float, frequency: float, amplitude: float, force: float,
-                   modules: int, dt: float, rate: float, fluid_arrows: bool, spawn: bool,
+                   modules: int, dt: float, rate: float, fluid_arrows: bool, spawn: bool, port: int,
                    connect_url: str | None) -> None:
     """Simulate the default fish swimming and record it (OUT.rrd and/or a live viewer)."""
     from fishsim import viz
@@ -60,15 +63,21 @@ def record_command(out: Path | None, duration: float, frequency: float, amplitud
 
     if out is None and not spawn and connect_url is None:
         raise click.UsageError("give OUT.rrd, --spawn or --connect (where should the recording go?)")
-    if out is not None:
-        viz.check_output_path(out)  # before the run: a bad path fails now, not after it
+    # Every destination (path, URL, spawned viewer) is checked here, before the run.
+    recording = viz.open_recording(out, spawn=spawn, connect_url=connect_url, port=port)
     fish = default_fish(modules, "free")
     fluid = FluidSpec()
     drive = AngleDrive(amplitude, frequency)
     record_every = max(1, int(round(1.0 / (rate * dt))))  # no need to record much faster than we log
     started = time.perf_counter()
-    trajectory = Simulator(build_model(fish), fluid=fluid, drive=drive, forces=force, dt=dt).run(
-        duration, record_every=record_every)
+    try:
+        trajectory = Simulator(build_model(fish), fluid=fluid, drive=drive, forces=force, dt=dt).run(
+            duration, record_every=record_every)
+    except BaseException:  # no half-written recording left behind
+        recording.disconnect()
+        if out is not None:
+            out.unlink(missing_ok=True)
+        raise
     simulated = time.perf_counter() - started
     modes = ModalAnalysis(fish, head="free", drive="held", fluid=fluid).modes(force).frequencies[:4]
     scenario = (
@@ -78,14 +87,13 @@ def record_command(out: Path | None, duration: float, frequency: float, amplitud
         f"RK4 dt = {dt:g} s, {duration:g} s, record every {record_every} steps; logged at {rate:g} Hz.\n\n"
         "Modal frequencies: free head, drive joint held, at the straight pose with these forces."
     )
-    recording = viz.open_recording(out, spawn=spawn, connect_url=connect_url)
     logged = viz.log_trajectory(trajectory, fish, recording, rate_hz=rate, fluid_arrows=fluid_arrows,
                                 metadata={"scenario": scenario}, modal_frequencies=modes)
     viz.close_recording(recording)
     u = trajectory.base_velocity_head[:, 0]
     late = u[trajectory.t >= trajectory.t[-1] / 2].mean()
     where = [str(out)] if out is not None else []
-    where += ["spawned viewer"] if spawn else []
+    where += [f"spawned viewer (port {port})"] if spawn else []
     where += [connect_url] if connect_url is not None else []
     size = f", {out.stat().st_size / 1e3:.0f} kB" if out is not None else ""
     click.echo(f"recorded {duration:g} s ({logged.indices.size} samples{size}) to {', '.join(where)}; "
@@ -105,8 +113,14 @@ def _how_to_open(file: Path) -> str:
         f"To watch {file}:\n"
         f"  rerun {file}                 # native viewer (installed with rerun-sdk 0.41: pip install 'rerun-sdk>=0.41,<0.42')\n"
         f"  rerun --web-viewer {file}    # serve the web viewer, then open the printed http://localhost URL\n"
+        f"                               # (no GPU: add &renderer=webgl to that URL)\n"
         f"  or drag the file into https://rerun.io/viewer (use the viewer version matching rerun-sdk 0.41)"
     )
+
+
+def viewer_command(viewer: str, file: Path, *, web: bool = False) -> list[str]:
+    """The command line ``fishsim replay`` runs: the native viewer on FILE, or its web viewer server."""
+    return [viewer, "--web-viewer", str(file)] if web else [viewer, str(file)]
 
 
 @app.command("replay")
@@ -115,7 +129,11 @@ def _how_to_open(file: Path) -> str:
               "(runs until interrupted).")
 @click.option("--print-only", is_flag=True, help="Only print how to open the file.")
 def replay_command(file: Path, web: bool, print_only: bool) -> None:
-    """Open a recording (.rrd) in the Rerun viewer, or say how to open it."""
+    """Open a recording (.rrd) in the Rerun viewer, or say how to open it.
+
+    The viewer is the ``rerun`` executable of rerun-sdk, found beside Python, in its
+    environment's bin folder or on PATH.
+    """
     from fishsim import viz
 
     if not file.is_file():
@@ -127,14 +145,15 @@ def replay_command(file: Path, web: bool, print_only: bool) -> None:
     viewer = viz.find_viewer()
     if print_only or viewer is None or (not web and not _has_display()):
         if not print_only:
-            reason = "no Rerun viewer executable found" if viewer is None else "no display (DISPLAY/WAYLAND_DISPLAY unset)"
+            reason = ("no Rerun viewer executable found (looked beside Python and on PATH)" if viewer is None
+                      else "no display (DISPLAY/WAYLAND_DISPLAY unset); `fishsim replay --web` serves the web viewer")
             click.echo(f"not opening a viewer: {reason}.")
         click.echo(_how_to_open(file))
         return
+    command = viewer_command(viewer, file, web=web)
     if web:
-        click.echo(f"serving the web viewer for {file} (Ctrl-C to stop)")
-        subprocess.call([viewer, "--web-viewer", str(file)])
+        click.echo(f"serving the web viewer for {file} (Ctrl-C to stop): {' '.join(command)}")
+        subprocess.call(command)
         return
-    subprocess.Popen([viewer, str(file)], start_new_session=True,
-                     stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    click.echo(f"opened {file} in the Rerun viewer ({viewer})")
+    subprocess.Popen(command, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    click.echo(f"opened {file} in the Rerun viewer: {' '.join(command)}")
