@@ -14,6 +14,12 @@ Rows (median [min..max] over repeats after a warm-up; ``time.perf_counter``):
 * ``mujoco.rollout`` of the same fish (``fishsim.mjcf.fish_mjcf``, ``fluid=True``, linear joint
   springs K(0), drive as a position servo) at the env's dt, from benchmarks/bench_step.py.
 
+BLAS threads: the script sets ``OPENBLAS_NUM_THREADS=1`` and ``OMP_NUM_THREADS=1`` unless they are
+set already (``OPENBLAS_NUM_THREADS=2 python benchmarks/bench_env.py`` to compare). One env gains
+nothing from BLAS threads (its matrices are ~10 x 10: 66 steps/s either way on 2 cores), but
+every async worker process otherwise starts its own pool: async x8 then ran at 50 env steps/s
+against 91 with one thread each (2 cores, 3-5 repeats).
+
 Simulated seconds per wall second = env steps/s x the env's dt (0.1 s for the fishsim env).
 Actions are held constant (the mid-range force), so the drivers do as much work as with a policy.
 Needs ``mujoco``, ``gymnasium[mujoco]`` and ``imageio`` for the peer rows (``--skip-peers`` omits them).
@@ -21,16 +27,21 @@ Needs ``mujoco``, ``gymnasium[mujoco]`` and ``imageio`` for the peer rows (``--s
 
 from __future__ import annotations
 
-import argparse
 import os
-import platform
-import statistics
-import sys
-import time
-from pathlib import Path
 
-import gymnasium as gym
-import numpy as np
+# before numpy is imported (here and, inherited, in the async workers); see the docstring
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_step import FishCase, _fmt, _repeat, _timed, bench_mujoco, bench_swimmer  # noqa: E402
@@ -88,7 +99,8 @@ def main(argv: list[str] | None = None) -> None:
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
           f"python {sys.version.split()[0]}, numpy {np.__version__}, gymnasium {gym.__version__}")
-    print(f"median [min..max] over {repeats} repeats after a warm-up; {'quick' if args.quick else 'full'} run\n")
+    print(f"median [min..max] over {repeats} repeats after a warm-up; {'quick' if args.quick else 'full'} run; "
+          f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}\n")
     started = time.perf_counter()
     rows: list[tuple[str, list[float], float]] = []  # name, env steps/s, env dt (s)
 

@@ -4,6 +4,13 @@ The fish swims freely under an exact head angle drive whose frequency jumps betw
 the body's tunable band; the agent sets each module's internal force (its stiffness) and is
 rewarded for forward speed minus drive power. Physics: :class:`fishsim.sim.FishDynamics` with
 RK4, actuator lag and rate limit from :class:`fishsim.schedule.ActuatorBank`.
+
+Vectorised: ``gymnasium.make_vec(..., vectorization_mode="sync" | "async")``. There is no native
+batched vector env: 90-94 % of a step is the per-fish dynamics (Pinocchio kinematics,
+hydrodynamics, RAPRPM legs), which numpy cannot batch cheaply, so batching the rest would gain
+< 10 % over "sync"; "async" (one process per env) is what scales with cores. Run async envs with
+``OPENBLAS_NUM_THREADS=1`` (each worker otherwise starts its own BLAS pool; see
+benchmarks/bench_env.py for the measured effect).
 """
 
 from __future__ import annotations
