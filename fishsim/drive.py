@@ -37,6 +37,7 @@ __all__ = [
     "PDServo",
     "Drive",
     "DriveReference",
+    "ramp_envelope",
 ]
 
 
@@ -129,31 +130,60 @@ class DriveReference(NamedTuple):
     acceleration: float
 
 
-def _sinusoid(profile: FrequencyProfile, amplitude: float, phase0: float, t: float) -> DriveReference:
+def ramp_envelope(t: float, ramp_time: float) -> tuple[float, float, float]:
+    """Start-up envelope r(t) and its first two derivatives (1, 1/s, 1/s^2).
+
+    r = 10 s^3 - 15 s^4 + 6 s^5 with s = t / ramp_time on [0, ramp_time], 1 after: r, r' and
+    r'' are continuous and r'(0) = r''(0) = 0, so a ramped drive starts from rest with no jump.
+    ``ramp_time`` 0 means r = 1 for all t >= 0.
+    """
+    if ramp_time <= 0.0 or t >= ramp_time:
+        return 1.0, 0.0, 0.0
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    x = t / ramp_time
+    r = x * x * x * (10.0 + x * (-15.0 + 6.0 * x))
+    dr = 30.0 * x * x * (1.0 - x) ** 2 / ramp_time
+    ddr = 60.0 * x * (1.0 - x) * (1.0 - 2.0 * x) / ramp_time**2
+    return r, dr, ddr
+
+
+def _sinusoid(profile: FrequencyProfile, amplitude: float, phase0: float, t: float,
+              ramp_time: float = 0.0) -> DriveReference:
+    """A r(t) sin(phi(t) + phi_0) and its first two time derivatives (r: :func:`ramp_envelope`)."""
     k = profile._segment(t)
     omega = 2.0 * math.pi * profile.frequencies[k]
     phi = profile._phase_at_switch[k] + omega * (t - profile.times[k]) + phase0
     s, c = math.sin(phi), math.cos(phi)
-    return DriveReference(amplitude * s, amplitude * omega * c, -amplitude * omega * omega * s)
+    r, dr, ddr = ramp_envelope(t, ramp_time)
+    return DriveReference(
+        amplitude * r * s,
+        amplitude * (dr * s + r * omega * c),
+        amplitude * (ddr * s + 2.0 * dr * omega * c - r * omega * omega * s),
+    )
 
 
 @dataclass(frozen=True)
 class TorqueDrive:
-    """Sinusoidal torque at the drive joint: tau(t) = amplitude sin(phi(t) + phase), N m.
+    """Sinusoidal torque at the drive joint: tau(t) = amplitude r(t) sin(phi(t) + phase), N m.
 
     Args:
         amplitude: torque amplitude, N m (>= 0).
         frequency: Hz (>= 0) or a :class:`FrequencyProfile`.
         phase: phase offset phi_0, rad.
+        ramp_time: start-up time T (s, >= 0) of the smooth envelope r(t) (:func:`ramp_envelope`);
+            0 (default) starts at full amplitude.
     """
 
     amplitude: float
     frequency: float | FrequencyProfile
     phase: float = 0.0
+    ramp_time: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", _number("TorqueDrive", "amplitude", self.amplitude, minimum=0.0))
         object.__setattr__(self, "phase", _number("TorqueDrive", "phase", self.phase))
+        object.__setattr__(self, "ramp_time", _number("TorqueDrive", "ramp_time", self.ramp_time, minimum=0.0))
         object.__setattr__(self, "frequency", FrequencyProfile.coerce(self.frequency))
 
     @property
@@ -167,7 +197,7 @@ class TorqueDrive:
 
     def torque(self, t: float) -> float:
         """Drive torque at time t, N m."""
-        return self.amplitude * math.sin(self.profile.phase(t) + self.phase)
+        return self.amplitude * ramp_envelope(t, self.ramp_time)[0] * math.sin(self.profile.phase(t) + self.phase)
 
 
 @dataclass(frozen=True)
@@ -202,7 +232,7 @@ class PDServo:
 
 @dataclass(frozen=True)
 class AngleDrive:
-    """Drive angle following theta(t) = amplitude sin(phi(t) + phase), rad.
+    """Drive angle following theta(t) = amplitude r(t) sin(phi(t) + phase), rad.
 
     Args:
         amplitude: angle amplitude, rad (>= 0).
@@ -211,16 +241,22 @@ class AngleDrive:
         servo: None (default) imposes theta(t) exactly as a kinematic constraint (the drive
             torque is computed from the equations of motion); a :class:`PDServo` tracks it
             with a saturated PD torque instead.
+        ramp_time: start-up time T (s, >= 0) of the smooth envelope r(t) (:func:`ramp_envelope`).
+            0 (default) starts at full amplitude: an exact drive then starts with the drive
+            joint at its full prescribed rate and the body at rest (a start-up transient, e.g.
+            a thrust spike); T > 0 starts from rest.
     """
 
     amplitude: float
     frequency: float | FrequencyProfile
     phase: float = 0.0
     servo: PDServo | None = None
+    ramp_time: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "amplitude", _number("AngleDrive", "amplitude", self.amplitude, minimum=0.0))
         object.__setattr__(self, "phase", _number("AngleDrive", "phase", self.phase))
+        object.__setattr__(self, "ramp_time", _number("AngleDrive", "ramp_time", self.ramp_time, minimum=0.0))
         object.__setattr__(self, "frequency", FrequencyProfile.coerce(self.frequency))
         if self.servo is not None and not isinstance(self.servo, PDServo):
             raise DriveError(f"AngleDrive.servo must be None or a PDServo, got {type(self.servo).__name__}")
@@ -241,17 +277,17 @@ class AngleDrive:
 
     def reference(self, t: float) -> DriveReference:
         """theta, theta', theta'' at time t (between switches; theta' jumps at a switch)."""
-        return _sinusoid(self.profile, self.amplitude, self.phase, t)
+        return _sinusoid(self.profile, self.amplitude, self.phase, t, self.ramp_time)
 
     def rate_jump(self, t_switch: float) -> float:
-        """theta'(t+) - theta'(t-) at a switch time (rad/s): A (omega+ - omega-) cos(phi + phi_0)."""
+        """theta'(t+) - theta'(t-) at a switch time (rad/s): A r (omega+ - omega-) cos(phi + phi_0)."""
         prof = self.profile
         k = prof._segment(t_switch)
         if k == 0 or prof.times[k] != t_switch:
             return 0.0
         phi = prof._phase_at_switch[k] + self.phase
         d_omega = 2.0 * math.pi * (prof.frequencies[k] - prof.frequencies[k - 1])
-        return self.amplitude * d_omega * math.cos(phi)
+        return self.amplitude * ramp_envelope(t_switch, self.ramp_time)[0] * d_omega * math.cos(phi)
 
 
 Drive = Union[TorqueDrive, AngleDrive]

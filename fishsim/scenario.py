@@ -13,6 +13,7 @@ the key path and what is allowed. Sections (all optional except ``drive``; defau
 * ``[drive]``: ``kind = "angle" | "torque"``, exactly one of ``amplitude_deg`` /
   ``amplitude_rad`` (angle) or ``amplitude_n_m`` (torque), ``frequency_hz`` (a single run or the
   default of a sweep), or a profile ``profile_times_s`` + ``profile_frequencies_hz``;
+  ``ramp_s`` (default 0) starts the drive through a smooth envelope (:func:`fishsim.drive.ramp_envelope`);
 * ``[schedule]``: ``kind = "constant"`` (``force_n``), ``"table"`` (``times_s`` and ``forces_n``:
   piecewise linear in time) or ``"matched"`` (planned by :mod:`fishsim.modes` so the first wet
   mode sits on the drive frequency; ``profile = "uniform" | "equal_stiffness"``; ``detuning``
@@ -133,6 +134,7 @@ class DriveSection(_Section):
     frequency_hz: PositiveFloat | None = None
     profile_times_s: list[NonNegativeFloat] | None = None
     profile_frequencies_hz: list[PositiveFloat] | None = None
+    ramp_s: Annotated[float, Field(ge=0, allow_inf_nan=False)] = 0.0
 
     @model_validator(mode="after")
     def _consistent(self) -> DriveSection:
@@ -172,7 +174,7 @@ class DriveSection(_Section):
         else:
             raise ScenarioError("drive.frequency_hz is not set and no sweep frequency was given")
         cls = AngleDrive if self.kind == "angle" else TorqueDrive
-        return cls(self.amplitude, freq)
+        return cls(self.amplitude, freq, ramp_time=self.ramp_s)
 
 
 class ScheduleSection(_Section):

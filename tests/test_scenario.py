@@ -81,3 +81,19 @@ def test_random_malformed_scenarios_only_raise_scenario_error(data: dict) -> Non
         parse_scenario(data, "random.toml")
     except ScenarioError as exc:
         assert str(exc).startswith("random.toml")
+
+
+def test_drive_ramp_key(tmp_path):
+    """drive.ramp_s reaches the built drive; a negative ramp names the key and the bound."""
+    from fishsim.scenario import ScenarioError, load_scenario
+
+    base = (
+        'name = "r"\n[drive]\nkind = "angle"\namplitude_deg = 10.0\nfrequency_hz = 2.0\nramp_s = {ramp}\n'
+        '[schedule]\nkind = "constant"\nforce_n = 50.0\n'
+    )
+    f = tmp_path / "r.toml"
+    f.write_text(base.format(ramp=0.5))
+    assert load_scenario(f).drive.build().ramp_time == 0.5
+    f.write_text(base.format(ramp=-1.0))
+    with pytest.raises(ScenarioError, match=r"r\.toml.*drive\.ramp_s.*greater than or equal to 0"):
+        load_scenario(f)
