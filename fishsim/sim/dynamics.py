@@ -29,7 +29,7 @@ Equations of motion (shared interface):
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import pinocchio as pin
@@ -39,7 +39,13 @@ from scipy.linalg.lapack import dposv
 from fishsim.body import FishModel, FishSpec, build_model
 from fishsim.drive import AngleDrive, Drive, TorqueDrive
 
-__all__ = ["FishDynamics", "Evaluation", "ConstantCommand"]
+__all__ = ["FishDynamics", "Evaluation", "ConstantCommand", "Backend", "BACKENDS"]
+
+Backend = Literal["auto", "numba", "numpy"]
+BACKENDS = ("auto", "numba", "numpy")
+"""FishDynamics backends: "numpy" (Pinocchio + the hydro classes: the reference), "numba" (one
+compiled call, :mod:`fishsim.sim.kernels`; raises ImportError without numba), "auto" (numba
+where it imports, else numpy)."""
 
 
 
@@ -111,7 +117,7 @@ class FishDynamics:
     """
 
     def __init__(self, fish: FishSpec | FishModel, fluid: Any = None, drive: Drive | None = None,
-                 forces: Any = None, actuators: Any = None) -> None:
+                 forces: Any = None, actuators: Any = None, backend: Backend = "numpy") -> None:
         self.fish = fish if isinstance(fish, FishModel) else build_model(fish)
         spec = self.fish.spec
         self.spec = spec
@@ -162,8 +168,26 @@ class FishDynamics:
         self._init_frame_transforms()
         self.last_leg_force = np.zeros((self.n_modules, 2))
         """(N, 2) spring-law leg forces of the most recent derivative call, N."""
+        self.backend: str = self._select_backend(backend)
+        """The backend in use: "numpy" (the reference) or "numba" (the compiled kernel)."""
 
     # ------------------------------------------------------------------ construction helpers
+    def _select_backend(self, backend: str) -> str:
+        """Build the compiled kernel for "numba" (or "auto" where numba imports)."""
+        if backend not in BACKENDS:
+            raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        self._kernel = None
+        if backend == "numpy":
+            return "numpy"
+        try:
+            from fishsim.sim.kernels import FishKernel
+        except ImportError as exc:  # numba (an optional speed-up) not installed
+            if backend == "auto":
+                return "numpy"
+            raise ImportError(f'backend="numba" needs the numba package (pip install "numba>=0.68"): {exc}') from exc
+        self._kernel = FishKernel(self)
+        return "numba"
+
     def _coerce_schedule(self, forces: Any):
         n = self.n_modules
         if forces is None:
@@ -435,12 +459,82 @@ class FishDynamics:
         )
         return xdot, evaluation
 
+    def _physics_kernel(self, t: float, x: NDArray[np.float64], full: bool):
+        """:meth:`_physics` through the compiled kernel (same equations, same outputs)."""
+        kernel = self._kernel
+        nq, nv = self.nq, self.nv
+        d = self.drive_index
+        drive = kernel.drive
+        ref = None
+        if self.constrained or self._servo is not None:
+            ref = self.drive.reference(t)  # type: ignore[union-attr]
+        if self.constrained:
+            drive[0] = 1.0
+            drive[1] = ref.angle
+            drive[2] = ref.rate
+            drive[3] = ref.acceleration
+        elif self._servo is not None:
+            drive[4] = self._servo.torque(ref, float(x[d]), float(x[nq + d]))
+        elif isinstance(self.drive, TorqueDrive):
+            drive[4] = self.drive.torque(t)
+        command = self.command(t)
+        if self.actuators is None:
+            actual = command
+            force_rate = None
+        else:
+            actual = x[nq + nv:].reshape(self.n_modules, 2)
+            force_rate = self.actuators.derivative(actual, command)
+        kernel.forces[:] = actual
+        xdot = np.empty(self.n_state)
+        if not kernel.run(x, xdot):
+            self._solve_lu(kernel, xdot[nq:nq + nv])
+        xdot[nq + nv:] = 0.0 if force_rate is None else force_rate.ravel()
+        module_out = kernel.module_out
+        self.last_leg_force = module_out[:, 3:5].copy()
+        if not full:
+            return xdot
+        s = self.n_bodies
+        scalars = kernel.scalars
+        wet = self.hydro is not None
+        evaluation = Evaluation(
+            vdot=xdot[nq:nq + nv].copy(),
+            force_rate=np.zeros((self.n_modules, 2)) if force_rate is None else force_rate,
+            force_command=np.array(command), force_actual=np.array(actual),
+            leg_force=self.last_leg_force.copy(), module_torque=module_out[:, 0].copy(),
+            stiffness_active=module_out[:, 1].copy(), stiffness_passive=module_out[:, 2].copy(),
+            drive_angle=float(ref.angle if self.constrained else x[d]),
+            drive_rate=float(ref.rate if self.constrained else x[nq + d]),
+            drive_torque=float(scalars[0]), drive_frequency=self.drive_frequency(t),
+            segment_position=kernel.pos[:s].copy(), tail_position=kernel.pos[s].copy(),
+            fluid_wrench=kernel.seg_wrench.copy() if wet else np.zeros((s, 3)),
+            tail_force=kernel.tail_world.copy(),
+            kinetic_energy=float(scalars[1]), added_mass_energy=float(scalars[2]) if wet else 0.0,
+            spring_energy=float(scalars[3]),
+        )
+        return xdot, evaluation
+
+    def _solve_lu(self, kernel: Any, vdot: NDArray[np.float64]) -> None:
+        """The kernel's Cholesky failed (total mass not positive definite): LU, as _solve_spd."""
+        total, rhs = kernel.mats[2], kernel.vecs[0]
+        if self.constrained:
+            o, d = self._others, self.drive_index
+            acceleration = kernel.drive[3]
+            vdot[o] = np.linalg.solve(total[self._others_block], rhs[o] - total[o, d] * acceleration)
+            vdot[d] = acceleration
+            kernel.scalars[0] = float(total[d] @ vdot - rhs[d])
+        else:
+            vdot[:] = np.linalg.solve(total, rhs)
+
     def derivative(self, t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """xdot = [v, vdot, d(actual forces)/dt] at time t (s) and state x (n_state,)."""
+        if self._kernel is not None:
+            return self._physics_kernel(t, x, full=False)
         return self._physics(t, x, full=False)
 
     def evaluate(self, t: float, x: NDArray[np.float64]) -> Evaluation:
         """Everything computed at (t, x), including the outputs for recording (slower)."""
+        if self._kernel is not None:
+            return self._physics_kernel(t, x, full=True)[1]
         return self._physics(t, x, full=True)[1]
 
     def mass_matrix_total(self, t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
