@@ -8,7 +8,9 @@ Cases (simulated seconds per wall-clock second, median and min-max over repeats)
 1. fishsim: ``default_fish(N)`` (free root) in still water with every hydrodynamic term on
    (``FluidSpec()``: added mass, drag, Lighthill), an exact ``AngleDrive`` at the first wet mode
    (head free, drive held) for the mid-range internal forces, RK4 at ``--dt`` (default: the
-   Simulator's own default). ``Simulator.run`` recording every step (the default) and every 10th.
+   Simulator's own default). ``Simulator.run`` recording every step (the default) and every 10th,
+   for each ``FishDynamics`` backend: "numpy" (the reference path) and "numba" (the compiled
+   kernel of ``fishsim.sim.kernels``; its compile or cache load happens in the untimed warm-up).
 2. MuJoCo, the same fish from :func:`fishsim.mjcf.fish_mjcf` with MuJoCo's ellipsoid fluid model,
    RK4, same dt, the drive as a position servo whose ctrl Python sets to the reference each step:
    (a) RAPRPM torques from ``ModuleStack`` in ``mjcb_passive`` (at every RK4 stage);
@@ -16,7 +18,8 @@ Cases (simulated seconds per wall-clock second, median and min-max over repeats)
    (c) as (b) through ``mujoco.rollout`` (no Python per step at all: MuJoCo's own speed).
 3. Gymnasium Swimmer-v5 (dt = 0.04 s per env step), fixed random actions.
 
-Step costs: one ``FishDynamics.derivative`` and one ``rk4_step`` in µs, as multiples of Pinocchio's
+Step costs: one ``FishDynamics.derivative``, one ``evaluate`` (the record path) and one ``rk4_step`` in µs
+per backend, as multiples of Pinocchio's
 bare ``crba`` + ``np.linalg.solve`` on the same model (also shown: crba + LAPACK dposv, and aba).
 
 Needs the optional packages ``mujoco`` and ``gymnasium[mujoco]`` (imageio for Swimmer-v5).
@@ -40,7 +43,7 @@ from fishsim.body import build_model, default_fish
 from fishsim.drive import AngleDrive
 from fishsim.hydro import FluidSpec
 from fishsim.modes import ModalAnalysis
-from fishsim.sim import Simulator
+from fishsim.sim import FishDynamics, Simulator
 from fishsim.sim.integrators import rk4_step
 
 DRIVE_AMPLITUDE = 0.2  # rad, drive-joint angle amplitude
@@ -74,32 +77,37 @@ def _fmt(values: list[float], unit: str = "") -> str:
 class FishCase:
     """One default fish: its spec, forces, drive frequency, Simulator."""
 
-    def __init__(self, n_modules: int, dt: float | None) -> None:
+    def __init__(self, n_modules: int, dt: float | None, backends: list[str]) -> None:
         self.spec = default_fish(n_modules)
         lo, hi = self.spec.force_range
         self.forces = np.full((n_modules, 2), 0.5 * (lo + hi))
         self.frequency = ModalAnalysis(self.spec, head="free", drive="held").first_frequency(self.forces)
         self.drive = AngleDrive(DRIVE_AMPLITUDE, self.frequency)
         kwargs = {} if dt is None else {"dt": dt}
-        self.sim = Simulator(self.spec, fluid=FluidSpec(), drive=self.drive, forces=self.forces, **kwargs)
+        self.sims = {
+            backend: Simulator(dynamics=FishDynamics(self.spec, fluid=FluidSpec(), drive=self.drive,
+                                                     forces=self.forces, backend=backend), **kwargs)
+            for backend in backends
+        }
+        self.sim = next(iter(self.sims.values()))
         self.dt = self.sim.dt
         self.fm = self.sim.dynamics.fish
 
 
-def bench_fishsim(case: FishCase, duration: float, repeats: int, record_every: int) -> list[float]:
-    return _repeat(lambda: duration / _timed(lambda: case.sim.run(duration, record_every=record_every)), repeats)
+def bench_fishsim(sim: Simulator, duration: float, repeats: int, record_every: int) -> list[float]:
+    return _repeat(lambda: duration / _timed(lambda: sim.run(duration, record_every=record_every)), repeats)
 
 
 def bench_step_costs(case: FishCase, number: int, repeats: int) -> dict[str, list[float]]:
-    """µs per derivative, per RK4 step and Pinocchio's bare calls, at a state from a short run."""
+    """µs per derivative, evaluate and RK4 step (per backend) and Pinocchio's bare calls, at a
+    state from a short run."""
     import pinocchio as pin
     from scipy.linalg.lapack import dposv
 
-    dyn = case.sim.dynamics
     tr = case.sim.run(0.2, record_every=1000)
     x = np.concatenate([tr.q[-1], tr.v[-1], np.ravel(case.forces)])
     t = float(tr.t[-1])
-    f, dt, nq = dyn.derivative, case.dt, dyn.nq
+    dt, nq = case.dt, case.sim.dynamics.nq
     model, data = case.fm.model, case.fm.model.createData()
     q, v = x[:nq], x[nq:2 * nq]
     zero = np.zeros(model.nv)
@@ -115,9 +123,15 @@ def bench_step_costs(case: FishCase, number: int, repeats: int) -> dict[str, lis
         pin.crba(model, data, q)
         return dposv(mass, rhs)[1]
 
-    return {
-        "derivative": _micro(lambda: f(t, x), number, repeats),
-        "rk4_step": _micro(lambda: rk4_step(f, t, x, dt, nq), max(number // 4, 1), repeats),
+    costs: dict[str, list[float]] = {}
+    for backend, sim in case.sims.items():
+        dyn = sim.dynamics
+        f = dyn.derivative
+        scale = 10 if backend == "numba" else 1  # the kernel is ~10x cheaper: more calls per repeat
+        costs[f"derivative ({backend})"] = _micro(lambda: f(t, x), scale * number, repeats)
+        costs[f"evaluate ({backend})"] = _micro(lambda: dyn.evaluate(t, x), scale * number // 2, repeats)
+        costs[f"rk4_step ({backend})"] = _micro(lambda: rk4_step(f, t, x, dt, nq), scale * max(number // 4, 1), repeats)
+    return costs | {
         "crba+np.linalg.solve": _micro(crba_solve, 10 * number, repeats),
         "crba+dposv": _micro(crba_dposv, 10 * number, repeats),
         "aba": _micro(lambda: pin.aba(model, data, q, v, zero), 10 * number, repeats),
@@ -205,6 +219,8 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--dt", type=float, default=None, help="time step, s (default: Simulator's)")
     parser.add_argument("--repeats", type=int, default=None, help="timed repeats per case (default 5, quick 3)")
     parser.add_argument("--skip-peers", action="store_true", help="fishsim only (no MuJoCo / Gymnasium)")
+    parser.add_argument("--backends", nargs="+", default=["numpy", "numba"], choices=["numpy", "numba"],
+                        help="FishDynamics backends to time (default both)")
     args = parser.parse_args(argv)
     repeats = args.repeats or (3 if args.quick else 5)
     duration = 0.25 if args.quick else 1.0  # simulated s per fishsim repeat
@@ -225,30 +241,35 @@ def main(argv: list[str] | None = None) -> None:
         print(f"Swimmer-v5 (dt {swimmer_dt} s): env steps/s {_fmt(rates)}, sim s / wall s {_fmt(swimmer_rate)}\n")
 
     for n in args.modules:
-        case = FishCase(n, args.dt)
+        case = FishCase(n, args.dt, args.backends)
         print(f"N = {n}: nv = {case.fm.model.nv}, dt = {case.dt} s, RK4, drive {DRIVE_AMPLITUDE} rad at "
               f"{case.frequency:.3f} Hz (first wet mode, head free), forces {case.forces[0, 0]:g} N")
-        rows: dict[str, list[float]] = {
-            "fishsim, record every step": bench_fishsim(case, duration, repeats, 1),
-            "fishsim, record every 10th": bench_fishsim(case, duration, repeats, 10),
-        }
+        rows: dict[str, list[float]] = {}
+        for backend, sim in case.sims.items():
+            rows[f"fishsim {backend}, record every step"] = bench_fishsim(sim, duration, repeats, 1)
+            rows[f"fishsim {backend}, record every 10th"] = bench_fishsim(sim, duration, repeats, 10)
         if not args.skip_peers:
             rows.update(bench_mujoco(case, mj_duration, repeats))
         print(f"  {'sim s / wall s':48s} {'median':>10s} [min..max]")
         for name, values in rows.items():
             print(f"  {name:48s} {_fmt(values)}")
-        fish = statistics.median(rows["fishsim, record every 10th"])
-        if not args.skip_peers:
-            mj = statistics.median(rows["mujoco fish, RAPRPM torques in mjcb_passive"])
-            print(f"  ratio fishsim (every 10th) / MuJoCo fish (callback): {fish / mj:.3g}")
-            print(f"  ratio fishsim (every 10th) / Swimmer-v5: {fish / statistics.median(swimmer_rate):.3g}")
+        for backend in case.sims:
+            fish = statistics.median(rows[f"fishsim {backend}, record every 10th"])
+            if not args.skip_peers:
+                mj = statistics.median(rows["mujoco fish, RAPRPM torques in mjcb_passive"])
+                print(f"  ratio fishsim {backend} (every 10th) / MuJoCo fish (callback): {fish / mj:.3g}")
+                print(f"  ratio fishsim {backend} (every 10th) / Swimmer-v5: "
+                      f"{fish / statistics.median(swimmer_rate):.3g}")
         costs = bench_step_costs(case, micro_number, repeats)
         bare = statistics.median(costs["crba+np.linalg.solve"])
         print(f"  {'cost per call, µs':48s} {'median':>10s} [min..max]   x bare crba+solve")
         for name, values in costs.items():
             print(f"  {name:48s} {_fmt(values)}   {statistics.median(values) / bare:8.2f}")
-        steps_per_s = fish / case.dt
-        print(f"  Simulator.run per step (every 10th): {1e6 / steps_per_s:.1f} µs\n")
+        for backend in case.sims:
+            for label in ("every step", "every 10th"):
+                steps_per_s = statistics.median(rows[f"fishsim {backend}, record {label}"]) / case.dt
+                print(f"  Simulator.run per step ({backend}, record {label}): {1e6 / steps_per_s:.1f} µs")
+        print()
     print(f"total benchmark time {time.perf_counter() - started:.1f} s")
 
 

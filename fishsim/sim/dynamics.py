@@ -3,7 +3,9 @@
 State x (flat, float64) = [q (nq), v (nv), actual leg forces (2N, module-major: module j leg i
 at 2 (j-1) + (i-1))]; nq = nv (planar joints only). :meth:`FishDynamics.derivative` returns
 xdot = [v, vdot, d(actual forces)/dt]. A batched or compiled kernel can replace this class as
-long as it offers ``derivative`` and the layout attributes.
+long as it offers ``derivative`` and the layout attributes. ``backend="numba"`` does exactly
+that in-process: :mod:`fishsim.sim.kernels` evaluates the equations below in one compiled call
+(``tests/test_fastpath.py`` holds it to this numpy path, the reference, to 1e-10).
 
 Equations of motion (shared interface):
 
@@ -29,6 +31,7 @@ Equations of motion (shared interface):
 from __future__ import annotations
 
 import math
+import os
 from typing import Any, Literal, NamedTuple
 
 import numpy as np
@@ -109,15 +112,22 @@ class FishDynamics:
             spec's ``force_range`` on every leg.
         actuators: a ``fishsim.schedule.ActuatorBank`` (actual forces lag the command), or None
             for ideal drivers (actual = command).
+        backend: None (default: the environment variable ``FISHSIM_BACKEND``, else "auto"),
+            "auto" (the compiled kernel of :mod:`fishsim.sim.kernels` where numba
+            imports, else numpy, silently: numba is an optional speed-up), "numba" (the kernel;
+            ImportError without numba) or "numpy" (Pinocchio + the hydro classes: the reference
+            implementation, which the kernel is tested against to 1e-10). Both give the same
+            derivative; the kernel is ~10x faster per call at N = 4-8.
 
     Attributes:
         nq, nv, n_modules, n_state: layout sizes (n_state = nq + nv + 2N).
         drive_index, module_indices: v indices (also q indices: nq = nv).
         constrained: True when the drive angle is imposed exactly.
+        backend: the backend in use, "numba" or "numpy".
     """
 
     def __init__(self, fish: FishSpec | FishModel, fluid: Any = None, drive: Drive | None = None,
-                 forces: Any = None, actuators: Any = None, backend: Backend = "numpy") -> None:
+                 forces: Any = None, actuators: Any = None, backend: Backend | None = None) -> None:
         self.fish = fish if isinstance(fish, FishModel) else build_model(fish)
         spec = self.fish.spec
         self.spec = spec
@@ -174,6 +184,10 @@ class FishDynamics:
     # ------------------------------------------------------------------ construction helpers
     def _select_backend(self, backend: str) -> str:
         """Build the compiled kernel for "numba" (or "auto" where numba imports)."""
+        if backend is None:
+            backend = os.environ.get("FISHSIM_BACKEND", "auto")
+            if backend not in BACKENDS:
+                raise ValueError(f"the environment variable FISHSIM_BACKEND must be one of {BACKENDS}, got {backend!r}")
         if backend not in BACKENDS:
             raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
         self._kernel = None
@@ -242,7 +256,10 @@ class FishDynamics:
 
     def command(self, t: float) -> NDArray[np.float64]:
         """(N, 2) commanded internal forces at t, N."""
-        return np.asarray(self.schedule.command(t, self.drive_frequency(t)), dtype=float)
+        schedule = self.schedule
+        if type(schedule) is ConstantCommand:  # the common case: skip the drive frequency lookup
+            return schedule.forces
+        return np.asarray(schedule.command(t, self.drive_frequency(t)), dtype=float)
 
     def initial_state(self, q0: ArrayLike | None = None, v0: ArrayLike | None = None) -> NDArray[np.float64]:
         """State at t = 0: q0, v0 (default zeros: straight, at rest), forces = the command at 0.
@@ -463,6 +480,8 @@ class FishDynamics:
         """:meth:`_physics` through the compiled kernel (same equations, same outputs)."""
         kernel = self._kernel
         nq, nv = self.nq, self.nv
+        if x.dtype != np.float64 or not x.flags.c_contiguous:
+            x = np.ascontiguousarray(x, dtype=np.float64)
         d = self.drive_index
         drive = kernel.drive
         ref = None

@@ -410,6 +410,75 @@ def fish_physics(x, forces, drive, layout, joint_int, joint_float, frame_joint, 
     scalars[_S_SOLVE_OK] = 1.0 if ok else 0.0
 
 
+# Pieces of the three packed arrays (one int, one float constant, one float buffer), so that a
+# call passes five arrays: numba's dispatcher costs ~0.08 µs per array argument.
+INT_PIECES = ("joint_int", "frame_joint", "module_index")
+FLOAT_PIECES = ("joint_float", "frame_offset", "module_const", "hydro_seg", "gauss_nodes", "gauss_weights",
+                "hydro_scalar")
+BUFFER_PIECES = ("forces", "drive", "joint_state", "pos", "rot", "jac", "drift", "twist", "mats", "vecs",
+                 "seg_wrench", "tail_world", "module_out", "scalars")
+_N_GAUSS = 11  # layout entry after _NJOINT
+_OFFSETS = 16  # piece offsets start here in the int array, in the order INT, FLOAT, BUFFER pieces
+
+
+@njit(cache=True)
+def fish_physics_packed(x, ints, floats, buffer, xdot):
+    """:func:`fish_physics` on the packed arrays built by :class:`FishKernel`."""
+    nv = ints[_NV]
+    n_mod = ints[_NMOD]
+    n_frames = ints[_NFRAME]
+    n_seg = ints[_NSEG]
+    nj = ints[_NJOINT]
+    ng = ints[_N_GAUSS]
+    o = _OFFSETS
+    joint_int = ints[ints[o]:ints[o] + 3 * nj].reshape((nj, 3))
+    frame_joint = ints[ints[o + 1]:ints[o + 1] + n_frames]
+    module_index = ints[ints[o + 2]:ints[o + 2] + n_mod]
+    o += 3
+    joint_float = floats[ints[o]:ints[o] + 6 * nj].reshape((nj, 6))
+    frame_offset = floats[ints[o + 1]:ints[o + 1] + 2 * n_frames].reshape((n_frames, 2))
+    module_const = floats[ints[o + 2]:ints[o + 2] + 14 * n_mod].reshape((n_mod, 2, 7))
+    hydro_seg = floats[ints[o + 3]:ints[o + 3] + 7 * n_seg].reshape((n_seg, 7))
+    gauss_nodes = floats[ints[o + 4]:ints[o + 4] + ng * n_seg].reshape((n_seg, ng))
+    gauss_weights = floats[ints[o + 5]:ints[o + 5] + 2 * ng].reshape((ng, 2))
+    hydro_scalar = floats[ints[o + 6]:ints[o + 6] + 3]
+    o += 7
+    b = buffer
+    forces = b[ints[o]:ints[o] + 2 * n_mod].reshape((n_mod, 2))
+    drive = b[ints[o + 1]:ints[o + 1] + 5]
+    joint_state = b[ints[o + 2]:ints[o + 2] + 8 * nj].reshape((nj, 8))
+    pos = b[ints[o + 3]:ints[o + 3] + 2 * n_frames].reshape((n_frames, 2))
+    rot = b[ints[o + 4]:ints[o + 4] + 4 * n_frames].reshape((n_frames, 2, 2))
+    jac = b[ints[o + 5]:ints[o + 5] + 3 * nv * n_frames].reshape((n_frames, 3, nv))
+    drift = b[ints[o + 6]:ints[o + 6] + 3 * n_frames].reshape((n_frames, 3))
+    twist = b[ints[o + 7]:ints[o + 7] + 3 * n_frames].reshape((n_frames, 3))
+    mats = b[ints[o + 8]:ints[o + 8] + 3 * nv * nv].reshape((3, nv, nv))
+    vecs = b[ints[o + 9]:ints[o + 9] + 3 * nv].reshape((3, nv))
+    seg_wrench = b[ints[o + 10]:ints[o + 10] + 3 * n_seg].reshape((n_seg, 3))
+    tail_world = b[ints[o + 11]:ints[o + 11] + 2]
+    module_out = b[ints[o + 12]:ints[o + 12] + 6 * n_mod].reshape((n_mod, 6))
+    scalars = b[ints[o + 13]:ints[o + 13] + 5]
+    fish_physics(x, forces, drive, ints[:_N_GAUSS], joint_int, joint_float, frame_joint, frame_offset,
+                 module_index, module_const, hydro_seg, gauss_nodes, gauss_weights, hydro_scalar,
+                 xdot, joint_state, pos, rot, jac, drift, twist, mats, vecs, seg_wrench, tail_world,
+                 module_out, scalars)
+    return scalars[_S_SOLVE_OK] != 0.0
+
+
+def _pack(pieces: dict[str, NDArray[Any]], dtype: Any) -> tuple[NDArray[Any], list[int], dict[str, NDArray[Any]]]:
+    """One flat array holding the pieces (C order); their offsets; views of it with the pieces' shapes."""
+    offsets, total = [], 0
+    for array in pieces.values():
+        offsets.append(total)
+        total += array.size
+    flat = np.zeros(max(total, 1), dtype=dtype)
+    views = {}
+    for (name, array), start in zip(pieces.items(), offsets):
+        flat[start:start + array.size] = array.ravel()
+        views[name] = flat[start:start + array.size].reshape(array.shape)
+    return flat, offsets, views
+
+
 class PlanarChain:
     """The Pinocchio model of a planar fish as the kernel's constant arrays.
 
@@ -523,33 +592,43 @@ class FishKernel:
         const[:, :, 5] = np.asarray(stack.rest_leg_length)[:, None]
         const[:, :, 6] = np.broadcast_to(np.asarray(dyn.damping, dtype=float), (n_mod,))[:, None]
         self.module_const = const
-        # outputs and scratch
-        self.joint_state = np.zeros((dyn.model.njoints, 8))
-        self.pos = np.zeros((n_frames, 2))
-        self.rot = np.zeros((n_frames, 2, 2))
-        self.jac = np.zeros((n_frames, 3, nv))
-        self.drift = np.zeros((n_frames, 3))
-        self.twist = np.zeros((n_frames, 3))
-        self.mats = np.zeros((3, nv, nv))
-        self.vecs = np.zeros((3, nv))
-        self.seg_wrench = np.zeros((n_seg, 3))
-        self.tail_world = np.zeros(2)
-        self.module_out = np.zeros((n_mod, 6))
-        self.scalars = np.zeros(5)
-        self.drive = np.zeros(5)
-        self.forces = np.zeros((n_mod, 2))
+        nj, n_gauss = dyn.model.njoints, self.gauss_nodes.shape[1]
+        ints, int_offsets, _ = _pack({"joint_int": self.chain.joint_int, "frame_joint": self.chain.frame_joint,
+                                      "module_index": self.module_index}, np.int64)
+        floats, float_offsets, _ = _pack({
+            "joint_float": self.chain.joint_float, "frame_offset": self.chain.frame_offset,
+            "module_const": const, "hydro_seg": self.hydro_seg, "gauss_nodes": self.gauss_nodes,
+            "gauss_weights": self.gauss_weights, "hydro_scalar": self.hydro_scalar}, np.float64)
+        shapes = {"forces": (n_mod, 2), "drive": (5,), "joint_state": (nj, 8), "pos": (n_frames, 2),
+                  "rot": (n_frames, 2, 2), "jac": (n_frames, 3, nv), "drift": (n_frames, 3),
+                  "twist": (n_frames, 3), "mats": (3, nv, nv), "vecs": (3, nv), "seg_wrench": (n_seg, 3),
+                  "tail_world": (2,), "module_out": (n_mod, 6), "scalars": (5,)}
+        assert tuple(shapes) == BUFFER_PIECES
+        buffer, buffer_offsets, views = _pack({k: np.zeros(v) for k, v in shapes.items()}, np.float64)
+        header = np.zeros(_OFFSETS, dtype=np.int64)
+        header[:self.layout.size] = self.layout
+        header[_N_GAUSS] = n_gauss
+        self._ints = np.concatenate([header, np.array(int_offsets + float_offsets + buffer_offsets, dtype=np.int64)])
+        self._ints = np.concatenate([self._ints, ints])
+        # int pieces' offsets are relative to the int data: shift them past the header
+        self._ints[_OFFSETS:_OFFSETS + len(INT_PIECES)] += _OFFSETS + len(int_offsets + float_offsets + buffer_offsets)
+        self._floats = floats
+        self._buffer = buffer
+        # named views of the buffer (inputs: forces, drive; outputs: the rest; see fish_physics)
+        self.forces = views["forces"]
+        self.drive = views["drive"]
+        self.joint_state = views["joint_state"]
+        self.pos, self.rot, self.jac = views["pos"], views["rot"], views["jac"]
+        self.drift, self.twist = views["drift"], views["twist"]
+        self.mats, self.vecs = views["mats"], views["vecs"]
+        self.seg_wrench, self.tail_world = views["seg_wrench"], views["tail_world"]
+        self.module_out, self.scalars = views["module_out"], views["scalars"]
 
     def run(self, x: NDArray[np.float64], xdot: NDArray[np.float64]) -> bool:
-        """Fill xdot[:nq + nv] and the output buffers at state x, with ``self.forces`` and
-        ``self.drive`` set by the caller; False if the total mass matrix was not positive
-        definite (then ``mats[2]`` and ``vecs[0]`` hold the system for an LU solve)."""
-        c = self.chain
-        fish_physics(x, self.forces, self.drive, self.layout, c.joint_int, c.joint_float, c.frame_joint,
-                     c.frame_offset, self.module_index, self.module_const, self.hydro_seg, self.gauss_nodes,
-                     self.gauss_weights, self.hydro_scalar, xdot, self.joint_state, self.pos, self.rot, self.jac,
-                     self.drift, self.twist, self.mats, self.vecs, self.seg_wrench, self.tail_world,
-                     self.module_out, self.scalars)
-        return self.scalars[_S_SOLVE_OK] != 0.0
+        """Fill xdot[:nq + nv] and the output buffers at state x (float64, C-contiguous), with
+        ``self.forces`` and ``self.drive`` set by the caller; False if the total mass matrix was
+        not positive definite (then ``mats[2]`` and ``vecs[0]`` hold the system for an LU solve)."""
+        return fish_physics_packed(x, self._ints, self._floats, self._buffer, xdot)
 
 
 def fish_kernel(dynamics: Any) -> FishKernel:
