@@ -77,7 +77,7 @@ def _fmt(values: list[float], unit: str = "") -> str:
 class FishCase:
     """One default fish: its spec, forces, drive frequency, Simulator."""
 
-    def __init__(self, n_modules: int, dt: float | None, backends: list[str]) -> None:
+    def __init__(self, n_modules: int, dt: float | None, backends: tuple[str, ...] | list[str] = ("numpy",)) -> None:
         self.spec = default_fish(n_modules)
         lo, hi = self.spec.force_range
         self.forces = np.full((n_modules, 2), 0.5 * (lo + hi))

@@ -170,12 +170,21 @@ def test_simulator_run_equals_numpy(n_modules: int) -> None:
 
 
 def test_backend_choice_and_fallback(monkeypatch: pytest.MonkeyPatch) -> None:
-    """"auto" picks numba where it imports and numpy (silently) where it does not; an explicit
-    "numba" without numba raises ImportError; an unknown name raises ValueError."""
+    """"auto" (the default, unless FISHSIM_BACKEND says otherwise) picks numba where it imports and
+    numpy (silently) where it does not; an explicit "numba" without numba raises ImportError; an
+    unknown name raises ValueError."""
     spec = default_fish(1)
     assert FishDynamics(spec, backend="auto").backend == "numba"
     with pytest.raises(ValueError, match="backend must be one of"):
         FishDynamics(spec, backend="jax")
+    monkeypatch.setenv("FISHSIM_BACKEND", "numpy")  # the default (backend=None) follows the variable
+    assert FishDynamics(spec).backend == "numpy"
+    assert FishDynamics(spec, backend="numba").backend == "numba"
+    monkeypatch.setenv("FISHSIM_BACKEND", "fortran")
+    with pytest.raises(ValueError, match="FISHSIM_BACKEND must be one of"):
+        FishDynamics(spec)
+    monkeypatch.delenv("FISHSIM_BACKEND")
+    assert FishDynamics(spec).backend == "numba"
     monkeypatch.setitem(sys.modules, "fishsim.sim.kernels", None)  # import now raises ImportError
     import warnings
 
