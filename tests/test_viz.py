@@ -352,23 +352,34 @@ def _wait_listening(port: int, timeout_s: float = 20.0) -> None:
             time.sleep(0.05)
 
 
-def _wait_rows(path: Path, entity: str, rows: int, timeout_s: float = 20.0) -> dict:
-    """Read a .rrd that a server is still writing until ``entity`` has ``rows`` rows."""
+def _wait_complete(path: Path, written: dict, timeout_s: float = 30.0) -> dict:
+    """Read a .rrd that a server is still writing until it holds everything ``written`` holds:
+    the same entities, each with as many temporal rows and the same static components (a
+    server writes chunks as they arrive, so one entity can be complete before another)."""
     import time
     import warnings
 
+    def complete(data: dict) -> bool:
+        return set(data) == set(written) and all(
+            len(data[e]["sim_time"]) == len(written[e]["sim_time"])
+            and set(data[e]["static"]) == set(written[e]["static"])
+            for e in written
+        )
+
     deadline = time.monotonic() + timeout_s
+    data: dict = {}
     while True:
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")  # "no footer": the server has not closed the file yet
                 data = viz.read_recording(path)
-            if entity in data and len(data[entity]["sim_time"]) == rows:
+            if complete(data):
                 return data
         except (OSError, ValueError, RuntimeError):
             pass
         if time.monotonic() > deadline:
-            raise AssertionError(f"{entity} did not reach {rows} rows in {path} within {timeout_s} s")
+            missing = sorted(set(written) - set(data))
+            raise AssertionError(f"{path} did not receive the whole recording within {timeout_s} s; missing {missing}")
         time.sleep(0.1)
 
 
@@ -403,7 +414,7 @@ def test_connect_streams_a_run_to_a_grpc_server_end_to_end(tmp_path: Path, capsy
         out = tmp_path / "swim.rrd"
         assert main(["record", str(out), "--connect", url, "--duration", "0.4", "--dt", "4e-3", "--rate", "25"]) == 0
         assert f"to {out}, {url};" in capsys.readouterr().out
-        streamed = _wait_rows(received, "/series/joint_angle", 11)
+        streamed = _wait_complete(received, viz.read_recording(out))
     finally:
         server.send_signal(signal.SIGINT)
         server.wait(20)
@@ -446,10 +457,14 @@ def test_spawn_starts_the_found_viewer_and_streams_to_it(tmp_path: Path, monkeyp
     viewer = _fake_viewer(tmp_path, f'exec {_rerun_binary()} --save {received} "$@"')
     monkeypatch.setattr(viz, "find_viewer", lambda: str(viewer))
     port = _free_port()
+    run = ["--duration", "0.4", "--dt", "4e-3", "--rate", "25"]
+    reference = tmp_path / "reference.rrd"  # the same deterministic run written to a file
+    assert main(["record", str(reference), *run]) == 0
+    capsys.readouterr()
     try:
-        assert main(["record", "--spawn", "--port", str(port), "--duration", "0.4", "--dt", "4e-3", "--rate", "25"]) == 0
+        assert main(["record", "--spawn", "--port", str(port), *run]) == 0
         assert f"to spawned viewer (port {port})" in capsys.readouterr().out
-        streamed = _wait_rows(received, "/series/joint_angle", 11)
+        streamed = _wait_complete(received, viz.read_recording(reference))
     finally:
         pid_file = tmp_path / "viewer.pid"
         if pid_file.exists():
