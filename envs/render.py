@@ -178,7 +178,7 @@ class RerunEpisodeLogger:
         if self._records and self._records[-1]["t"] >= t:
             return
         # Simulator's own record (one extra evaluation per record), so the series match a fishsim run
-        self._records.append(self._simulator._record(t, x))  # type: ignore[union-attr]
+        self._records.append(self._simulator.record(t, x))  # type: ignore[union-attr]
 
     def note_leg_force(self, t: float, leg_force: NDArray[np.float64]) -> None:
         """Track the first time (s) each leg's spring force reached <= 0 (the Trajectory's preload_first_loss)."""

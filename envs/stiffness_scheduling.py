@@ -32,7 +32,7 @@ from fishsim.drive import AngleDrive, FrequencyProfile
 from fishsim.hydro import FluidSpec, Hydrodynamics
 from fishsim.modes import Band, ModalAnalysis
 from fishsim.schedule import ActuatorBank, LinearDriverSpec
-from fishsim.sim import FishDynamics, SimulationError, rk4_step
+from fishsim.sim import FishDynamics, SimulationError, Simulator
 
 __all__ = ["StiffnessSchedulingEnv", "HeldCommand", "random_frequency_profile"]
 
@@ -441,6 +441,8 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         self._command.forces[:] = force0
         self._dynamics = FishDynamics(self.fish_model, fluid=self._hydro, drive=self._drive,
                                       forces=self._command, actuators=self.actuators)
+        # the simulator's own step (RK4, split at frequency switches, constraints, state checks)
+        self._stepper = Simulator(dynamics=self._dynamics, dt=self.dt)
         q0 = np.zeros(self._nq)
         if self.reset_noise_scale > 0:
             q0[self._mi] = self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, self.n_modules)
@@ -496,22 +498,8 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
             samples += 1
             k1 = np.concatenate((x[nq:nq + nv], ev.vdot, ev.force_rate.ravel()))
             try:
-                if self._switches and self._switches[0] < t_next - 1e-9 * dt:
-                    # split the step at each frequency switch inside it (as fishsim.sim.Simulator)
-                    while self._switches and self._switches[0] < t_next - 1e-9 * dt:
-                        t_s = self._switches.pop(0)
-                        if t_s > t + 1e-9 * dt:
-                            x = rk4_step(dyn.derivative, t, x, math.nextafter(t_s, -math.inf) - t, nq, k1=k1)
-                            dyn.apply_constraints(t_s, x)
-                        t = t_s
-                        dyn.apply_rate_jump(t, x)
-                        k1 = None
-                    x = rk4_step(dyn.derivative, t, x, t_next - t, nq, k1=k1)
-                else:
-                    x = rk4_step(dyn.derivative, t, x, dt, nq, k1=k1)
+                x = self._stepper.advance(t, x, t_next, self._switches, k1=k1)
                 t = t_next
-                dyn.apply_constraints(t, x)
-                self._check_state(t, x)
             except (SimulationError, FloatingPointError, np.linalg.LinAlgError) as exc:
                 reason, detail = "diverged", str(exc)
                 if np.all(np.isfinite(x)):
@@ -534,19 +522,6 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         info.update(forward_speed=speed, drive_power=power, reward_forward=reward_forward,
                     reward_power=reward_power, force_command=np.asarray(force, dtype=float).copy())
         return self._observation(), float(reward_forward + reward_power), terminated, truncated, info
-
-    def _check_state(self, t: float, x: NDArray[np.float64]) -> None:
-        """Raise SimulationError on a non-finite state or a module outside its valid angle range."""
-        if not np.all(np.isfinite(x)):
-            index = int(np.flatnonzero(~np.isfinite(x))[0])
-            module, quantity = self._dynamics.state_name(index)  # type: ignore[union-attr]
-            raise SimulationError(t, module, f"{quantity} (non-finite state)", x[index], "the integration diverged")
-        angles = x[self._mi]
-        outside = ~(np.abs(angles) < self.angle_limit)
-        if np.any(outside):
-            j = int(np.flatnonzero(outside)[0])
-            raise SimulationError(t, j + 1, "angle", angles[j],
-                                  f"outside the module's valid range |q| < {self.angle_limit[j]:.6g} rad")
 
     # ------------------------------------------------------------------ observation and info
     def raw_observation(self) -> NDArray[np.float64]:

@@ -58,7 +58,9 @@ class Simulator:
         self._step = INTEGRATORS[integrator]
 
     # ------------------------------------------------------------------ checks
-    def _check_state(self, t: float, x: NDArray[np.float64]) -> None:
+    def check_state(self, t: float, x: NDArray[np.float64]) -> None:
+        """Raise :class:`SimulationError` (naming t, the module and the quantity) for a non-finite
+        state or a module outside its valid angle range."""
         dyn = self.dynamics
         if not np.all(np.isfinite(x)):
             index = int(np.flatnonzero(~np.isfinite(x))[0])
@@ -84,7 +86,8 @@ class Simulator:
         first_loss[new] = t
 
     # ------------------------------------------------------------------ recording
-    def _record(self, t: float, x: NDArray[np.float64]) -> dict[str, object]:
+    def record(self, t: float, x: NDArray[np.float64]) -> dict[str, object]:
+        """One record of every series in :data:`fishsim.sim.SERIES` at (t, x) (full evaluation)."""
         dyn = self.dynamics
         ev = dyn.evaluate(t, x)
         q = x[dyn.q_slice].copy()
@@ -115,6 +118,36 @@ class Simulator:
         }
 
     # ------------------------------------------------------------------ the loop
+    def advance(self, t: float, x: NDArray[np.float64], t_next: float, switches: list[float],
+                k1: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """One integrator step from t to t_next (s), the state checked at t_next.
+
+        A drive-frequency switch inside the step (the head of ``switches``, the remaining switch
+        times in order; consumed here) splits it: integrate to just before the switch so every
+        stage sees the old frequency, apply the exact drive's impulse, go on to t_next. Then the
+        prescribed parts are re-imposed (exact drive angle and rate, ideal drivers' forces) and
+        :meth:`check_state` runs. ``k1`` is the derivative at (t, x) if already computed.
+
+        Raises:
+            SimulationError: as :meth:`check_state`.
+        """
+        dyn, step, f, nq, dt = self.dynamics, self._step, self.dynamics.derivative, self.dynamics.nq, self.dt
+        if switches and switches[0] < t_next - 1e-9 * dt:
+            while switches and switches[0] < t_next - 1e-9 * dt:
+                t_s = switches.pop(0)
+                if t_s > t + 1e-9 * dt:
+                    x = step(f, t, x, math.nextafter(t_s, -math.inf) - t, nq, k1=k1)
+                    dyn.apply_constraints(t_s, x)
+                t = t_s
+                dyn.apply_rate_jump(t, x)
+                k1 = None
+            x = step(f, t, x, t_next - t, nq, k1=k1)
+        else:
+            x = step(f, t, x, dt, nq, k1=k1)
+        dyn.apply_constraints(t_next, x)
+        self.check_state(t_next, x)
+        return x
+
     def run(self, duration: float, *, x0: ArrayLike | None = None, q0: ArrayLike | None = None,
             v0: ArrayLike | None = None, record_every: int = 1, progress: ProgressCallback | None = None,
             stream_to: str | Path | None = None, chunk_size: int = 10_000) -> Trajectory | Path:
@@ -157,36 +190,21 @@ class Simulator:
         recorder = TrajectoryRecorder(stream_to, chunk_size)
         step, nq, f = self._step, dyn.nq, dyn.derivative
 
-        self._check_state(0.0, x)
+        self.check_state(0.0, x)
         t = 0.0
         for k in range(n_steps):
             t_next = (k + 1) * dt
             k1 = f(t, x)
             self._check_preload(t, first_loss)
             if k % record_every == 0:
-                recorder.append(self._record(t, x))
+                recorder.append(self.record(t, x))
                 if progress is not None:
                     progress(t, t_end)
-            if switches and switches[0] < t_next - 1e-9 * dt:
-                # split the step at each frequency switch inside it
-                while switches and switches[0] < t_next - 1e-9 * dt:
-                    t_s = switches.pop(0)
-                    if t_s > t + 1e-9 * dt:
-                        # end just before the switch so every stage sees the old frequency
-                        x = step(f, t, x, math.nextafter(t_s, -math.inf) - t, nq, k1=k1)
-                        dyn.apply_constraints(t_s, x)
-                    t = t_s
-                    dyn.apply_rate_jump(t, x)
-                    k1 = None
-                x = step(f, t, x, t_next - t, nq, k1=k1)
-            else:
-                x = step(f, t, x, dt, nq, k1=k1)
+            x = self.advance(t, x, t_next, switches, k1=k1)
             t = t_next
-            dyn.apply_constraints(t, x)
-            self._check_state(t, x)
         f(t, x)
         self._check_preload(t, first_loss)
-        recorder.append(self._record(t, x))
+        recorder.append(self.record(t, x))
         if progress is not None:
             progress(t, t_end)
         return recorder.finish(dt=dt, record_every=int(record_every), integrator=self.integrator,
