@@ -343,3 +343,20 @@ def test_actuator_lag_state_is_integrated(fish4) -> None:
     tr = Simulator(dynamics=dyn, dt=1e-3).run(0.2, x0=x0, record_every=10)
     np.testing.assert_allclose(tr.force_actual[:, 0, 0], 60 - 40 * np.exp(-tr.t / 0.05), atol=1e-6)
     np.testing.assert_array_equal(tr.force_command, 60.0)
+
+
+def test_constant_forces_outside_the_actuator_range_are_rejected() -> None:
+    """Ideal drivers still have the fish's force range: a constant command outside it is a
+    ValueError naming the module, the leg and the range, before any step."""
+    import pytest
+
+    from fishsim.body import default_fish
+    from fishsim.sim import Simulator
+
+    fish = default_fish()  # force_range (10, 100) N
+    forces = np.full((4, 2), 50.0)
+    forces[2, 1] = 150.0
+    with pytest.raises(ValueError, match=r"150 N for module 3 leg 2 is outside the fish's actuator range \[10, 100\] N"):
+        Simulator(fish, forces=forces)
+    with pytest.raises(ValueError, match=r"5 N for module 1 leg 1 is outside"):
+        Simulator(fish, forces=5.0)

@@ -108,8 +108,10 @@ class FishDynamics:
         fluid: None (dry), a ``fishsim.hydro.FluidSpec`` or a ready ``Hydrodynamics``.
         drive: None (drive joint free, no torque), a TorqueDrive or an AngleDrive.
         forces: the internal-force command: a ForceSchedule (``command(t, f_drive)``), an
-            array broadcastable to (N, 2) in N (constant), or None for the middle of the
-            spec's ``force_range`` on every leg.
+            array broadcastable to (N, 2) in N (constant, inside the spec's ``force_range``:
+            a ValueError names the module, leg and range otherwise), or None for the middle of
+            the spec's ``force_range`` on every leg. A schedule's range is checked by an
+            ``ActuatorBank`` (or ``fishsim.schedule.validate_schedule`` before a run).
         actuators: a ``fishsim.schedule.ActuatorBank`` (actual forces lag the command), or None
             for ideal drivers (actual = command).
         backend: None (default: the environment variable ``FISHSIM_BACKEND``, else "auto"),
@@ -218,6 +220,14 @@ class FishDynamics:
             ) from None
         if not np.all(np.isfinite(arr)):
             raise ValueError("forces must be finite (N)")
+        lo, hi = self.spec.force_range
+        outside = (arr < lo) | (arr > hi)
+        if np.any(outside):
+            j, i = (int(k) for k in np.argwhere(outside)[0])
+            raise ValueError(
+                f"internal force {arr[j, i]:g} N for module {j + 1} leg {i + 1} is outside the fish's "
+                f"actuator range [{lo:g}, {hi:g}] N (FishSpec.force_range)"
+            )
         return ConstantCommand(arr)
 
     def _coerce_fluid(self, fluid: Any):
