@@ -135,3 +135,16 @@ def test_run_checks_recording_path_before_running(tmp_path: Path, capsys) -> Non
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "x.rrd" in err[0]
     assert not (out / "runs").exists()
+
+
+def test_matched_outside_band_fails_before_any_output(tmp_path: Path, capsys) -> None:
+    """A matched schedule at an unreachable drive frequency: one line naming the band, exit 1,
+    and no results folder is created."""
+    f = tmp_path / "far.toml"
+    f.write_text('name = "far"\n[drive]\nkind = "angle"\namplitude_deg = 10.0\nfrequency_hz = 9.0\n'
+                 '[schedule]\nkind = "matched"\n')
+    out = tmp_path / "out"
+    assert main(["run", str(f), "--out", str(out)]) == 1
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "outside the tunable band [1.72" in err[0]
+    assert not out.exists()

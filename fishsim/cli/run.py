@@ -35,7 +35,7 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
     """
     from tqdm import tqdm
 
-    from fishsim.experiments.sweep import ProcessExecutor, SerialExecutor, run_sweep
+    from fishsim.experiments.sweep import ProcessExecutor, SerialExecutor, plan_runs, run_sweep
     from fishsim.plots_experiments import write_sweep_figures, write_thrust_figure
     from fishsim.viz import check_output_path
 
@@ -44,6 +44,7 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
     if isinstance(scenario, ModuleScenario):
         _run_module(scenario, out)
         return
+    plan_runs(scenario)  # a matched schedule outside the band fails here, before any output
     recordings: dict[str, Path] = {}
     if not no_rrd:
         # check the recording paths before any run starts, so a bad path loses nothing
