@@ -180,8 +180,22 @@ class FishDynamics:
         self._init_frame_transforms()
         self.last_leg_force = np.zeros((self.n_modules, 2))
         """(N, 2) spring-law leg forces of the most recent derivative call, N."""
+        self._reference_cache: dict[float, Any] = {}
+        self._reference_drive = drive
+        self._force_slice = slice(self.nq + self.nv, self.n_state)
         self.backend: str = self._select_backend(backend)
         """The backend in use: "numpy" (the reference) or "numba" (the compiled kernel)."""
+        if self._kernel is not None:
+            n = self.n_state
+            self._stage_drive = np.zeros((3, 5))  # kernel drive inputs at t, t + h/2, t + h
+            self._stage_forces1 = np.zeros((1, self.n_modules, 2))  # a constant command
+            self._stage_forces3 = np.zeros((3, self.n_modules, 2))  # a schedule, per stage time
+            servo = self._servo
+            self._servo_params = (np.zeros(4) if servo is None else
+                                  np.array([1.0, servo.stiffness, servo.damping, servo.torque_limit]))
+            self._rk4_work = np.zeros((4, n))
+            self._rk4_k1 = np.zeros(n)
+            self._rk4_leg_force = np.zeros((self.n_modules, 2))
 
     # ------------------------------------------------------------------ construction helpers
     def _select_backend(self, backend: str) -> str:
@@ -288,14 +302,28 @@ class FishDynamics:
         self.apply_constraints(0.0, x)
         return x
 
+    def _reference(self, t: float):
+        """``drive.reference(t)``, memoised: the step loop asks for the same few times again (the
+        end of one step is the start of the next; the two mid stages share t + h/2)."""
+        cache = self._reference_cache
+        if self._reference_drive is not self.drive:  # the drive was replaced: forget its values
+            cache.clear()
+            self._reference_drive = self.drive
+        ref = cache.get(t)
+        if ref is None:
+            if len(cache) >= 8:
+                cache.clear()
+            ref = cache[t] = self.drive.reference(t)  # type: ignore[union-attr]
+        return ref
+
     def apply_constraints(self, t: float, x: NDArray[np.float64]) -> None:
         """Overwrite (in place) what is prescribed at t: an exact drive's angle and rate, ideal drivers' forces."""
         if self.constrained:
-            ref = self.drive.reference(t)  # type: ignore[union-attr]
+            ref = self._reference(t)
             x[self.drive_index] = ref.angle
             x[self.nq + self.drive_index] = ref.rate
         if self.actuators is None:
-            x[self.force_slice] = self.command(t).ravel()
+            x[self._force_slice] = self.command(t).ravel()
 
     # ------------------------------------------------------------------ kinematics for the fluid
     def _init_frame_transforms(self) -> None:
@@ -408,7 +436,7 @@ class FishDynamics:
         d = self.drive_index
         ref = None
         if self.constrained or self._servo is not None:
-            ref = self.drive.reference(t)  # type: ignore[union-attr]
+            ref = self._reference(t)
         if self.constrained:
             q = q.copy()
             v = v.copy()
@@ -496,7 +524,7 @@ class FishDynamics:
         drive = kernel.drive
         ref = None
         if self.constrained or self._servo is not None:
-            ref = self.drive.reference(t)  # type: ignore[union-attr]
+            ref = self._reference(t)
         if self.constrained:
             drive[0] = 1.0
             drive[1] = ref.angle
@@ -553,6 +581,59 @@ class FishDynamics:
             kernel.scalars[0] = float(total[d] @ vdot - rhs[d])
         else:
             vdot[:] = np.linalg.solve(total, rhs)
+
+    def rk4_step(self, t: float, x: NDArray[np.float64], h: float, k1: NDArray[np.float64] | None = None,
+                 leg_force_out: NDArray[np.float64] | None = None) -> NDArray[np.float64] | None:
+        """One classical RK4 step of :meth:`derivative` from (t, x) over h (s), in one compiled call.
+
+        Bitwise the same as ``fishsim.sim.integrators.rk4_step(self.derivative, t, x, h, nq, k1)``
+        (same stage times, the same arithmetic in the same order), without the Python around
+        each stage. ``k1``: the derivative at (t, x) if already computed; otherwise it is computed
+        here and, if ``leg_force_out`` (N, 2) is given, the spring-law leg forces at (t, x) (N)
+        are written there (what ``last_leg_force`` holds after ``derivative(t, x)``).
+
+        Returns:
+            x(t + h) (n_state,), or None where the fused step does not apply: the numpy backend,
+            an actuator bank (its force rates are Python), or a stage whose total mass matrix
+            was not positive definite (take the general path, which solves by LU).
+        """
+        kernel = self._kernel
+        if kernel is None or self.actuators is not None:
+            return None
+        if x.dtype != np.float64 or not x.flags.c_contiguous:
+            x = np.ascontiguousarray(x, dtype=np.float64)
+        half = 0.5 * h
+        stage_drive = self._stage_drive
+        first = 0 if k1 is None else 1  # stage 0 (time t) is only needed to compute k1
+        times = (t, t + half, t + h)
+        if self.constrained or self._servo is not None:
+            flag = 1.0 if self.constrained else 0.0
+            for row in range(first, 3):
+                ref = self._reference(times[row])
+                stage_drive[row, :4] = (flag, ref.angle, ref.rate, ref.acceleration)
+        elif isinstance(self.drive, TorqueDrive):
+            for row in range(first, 3):
+                stage_drive[row, 4] = self.drive.torque(times[row])
+        schedule = self.schedule
+        if type(schedule) is ConstantCommand:
+            stage_forces = self._stage_forces1
+            stage_forces[0] = schedule.forces
+        else:
+            stage_forces = self._stage_forces3
+            for row in range(first, 3):
+                stage_forces[row] = self.command(times[row])
+        have_k1 = k1 is not None
+        if not have_k1:
+            k1 = self._rk4_k1
+        elif k1.dtype != np.float64 or not k1.flags.c_contiguous:
+            k1 = np.ascontiguousarray(k1, dtype=np.float64)
+        out = np.empty(self.n_state)
+        leg_force_1 = self._rk4_leg_force if leg_force_out is None else leg_force_out
+        if not kernel.rk4(x, h, k1, have_k1, stage_drive, stage_forces, self._servo_params, self._rk4_work,
+                          out, leg_force_1):
+            return None
+        self.last_leg_force = kernel.module_out[:, 3:5].copy()
+        return out
 
     def derivative(self, t: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
         """xdot = [v, vdot, d(actual forces)/dt] at time t (s) and state x (n_state,)."""

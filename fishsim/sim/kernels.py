@@ -467,6 +467,75 @@ def fish_physics_packed(x, ints, floats, buffer, xdot):
     return scalars[_S_SOLVE_OK] != 0.0
 
 
+@njit(cache=True)
+def _rk4_stage(xs, row, stage_drive, stage_forces, servo, ints, floats, buffer, drive, forces, xdot):
+    """One derivative of :func:`rk4_packed`: set the drive inputs and forces of stage ``row``, run the
+    kernel at xs into xdot (ideal drivers: zero force rates); False if the Cholesky solve failed."""
+    nq = ints[_NQ]
+    nv = ints[_NV]
+    d = ints[_DRIVE]
+    for c in range(4):
+        drive[c] = stage_drive[row, c]
+    if servo[0] != 0.0:
+        # PDServo.torque with the same operations in the same order (bitwise equal results)
+        tau = servo[1] * (stage_drive[row, _D_ANGLE] - xs[d]) + servo[2] * (stage_drive[row, _D_RATE] - xs[nq + d])
+        drive[_D_TORQUE] = min(max(tau, -servo[3]), servo[3])
+    else:
+        drive[_D_TORQUE] = stage_drive[row, _D_TORQUE]
+    frow = min(row, stage_forces.shape[0] - 1)
+    for j in range(forces.shape[0]):
+        forces[j, 0] = stage_forces[frow, j, 0]
+        forces[j, 1] = stage_forces[frow, j, 1]
+    ok = fish_physics_packed(xs, ints, floats, buffer, xdot)
+    for i in range(nq + nv, xdot.shape[0]):
+        xdot[i] = 0.0
+    return ok
+
+
+@njit(cache=True)
+def rk4_packed(x, h, k1, have_k1, stage_drive, stage_forces, servo, ints, floats, buffer, drive, forces,
+               module_out, work, out, leg_force_1):
+    """One classical RK4 step of the ideal-driver derivative, all four stages in one call.
+
+    The same arithmetic, in the same order, as :func:`fishsim.sim.integrators.rk4_step` around
+    ``FishDynamics.derivative`` (so the result is bitwise the same): stages at t, t + h/2 (twice)
+    and t + h use rows 0, 1, 2 of ``stage_drive`` (3, 5) (the kernel's drive inputs at that time;
+    for a servo, servo = (1, stiffness, damping, torque limit) and the torque is computed from
+    the stage state) and of ``stage_forces`` (1 or 3, N, 2) (the commanded forces, N). ``k1``
+    (n,) is the derivative at x if ``have_k1``, else it is computed here (and its leg forces
+    copied to ``leg_force_1`` (N, 2)). ``work`` (4, n) is scratch. Writes out (n,) = x(t + h);
+    False if any stage's Cholesky solve failed (the caller then takes the general path).
+    """
+    n = x.shape[0]
+    k2 = work[0]
+    k3 = work[1]
+    k4 = work[2]
+    xs = work[3]
+    if not have_k1:
+        if not _rk4_stage(x, 0, stage_drive, stage_forces, servo, ints, floats, buffer, drive, forces, k1):
+            return False
+        for j in range(module_out.shape[0]):
+            leg_force_1[j, 0] = module_out[j, 3]
+            leg_force_1[j, 1] = module_out[j, 4]
+    half = 0.5 * h
+    for i in range(n):
+        xs[i] = x[i] + half * k1[i]
+    if not _rk4_stage(xs, 1, stage_drive, stage_forces, servo, ints, floats, buffer, drive, forces, k2):
+        return False
+    for i in range(n):
+        xs[i] = x[i] + half * k2[i]
+    if not _rk4_stage(xs, 1, stage_drive, stage_forces, servo, ints, floats, buffer, drive, forces, k3):
+        return False
+    for i in range(n):
+        xs[i] = x[i] + h * k3[i]
+    if not _rk4_stage(xs, 2, stage_drive, stage_forces, servo, ints, floats, buffer, drive, forces, k4):
+        return False
+    sixth = h / 6.0
+    for i in range(n):
+        out[i] = x[i] + sixth * (k1[i] + 2.0 * (k2[i] + k3[i]) + k4[i])
+    return True
+
+
 def _pack(pieces: dict[str, NDArray[Any]], dtype: Any) -> tuple[NDArray[Any], list[int], dict[str, NDArray[Any]]]:
     """One flat array holding the pieces (C order); their offsets; views of it with the pieces' shapes."""
     offsets, total = [], 0
@@ -631,6 +700,14 @@ class FishKernel:
         ``self.forces`` and ``self.drive`` set by the caller; False if the total mass matrix was
         not positive definite (then ``mats[2]`` and ``vecs[0]`` hold the system for an LU solve)."""
         return fish_physics_packed(x, self._ints, self._floats, self._buffer, xdot)
+
+    def rk4(self, x: NDArray[np.float64], h: float, k1: NDArray[np.float64], have_k1: bool,
+            stage_drive: NDArray[np.float64], stage_forces: NDArray[np.float64], servo: NDArray[np.float64],
+            work: NDArray[np.float64], out: NDArray[np.float64], leg_force_1: NDArray[np.float64]) -> bool:
+        """One fused RK4 step (:func:`rk4_packed`; arrays float64, C-contiguous); False if a
+        stage's Cholesky solve failed."""
+        return rk4_packed(x, h, k1, have_k1, stage_drive, stage_forces, servo, self._ints, self._floats,
+                          self._buffer, self.drive, self.forces, self.module_out, work, out, leg_force_1)
 
 
 def fish_kernel(dynamics: Any) -> FishKernel:

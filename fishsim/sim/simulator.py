@@ -56,11 +56,20 @@ class Simulator:
             raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
         self.integrator = integrator
         self._step = INTEGRATORS[integrator]
+        # the dynamics' own fused RK4 step (bitwise the same as rk4_step around its derivative;
+        # it returns None where it does not apply), else None: the general path
+        self._fused_rk4 = getattr(dynamics, "rk4_step", None) if integrator == "rk4" else None
+        self._angle_columns = np.asarray(dynamics.module_indices)
+        self._angle_limit = np.asarray(dynamics.angle_limit, dtype=float)
 
     # ------------------------------------------------------------------ checks
     def check_state(self, t: float, x: NDArray[np.float64]) -> None:
         """Raise :class:`SimulationError` (naming t, the module and the quantity) for a non-finite
         state or a module outside its valid angle range."""
+        # fast pre-check: x @ x is finite iff every entry is (barring overflow past ~1e154,
+        # which falls through to the exact checks below), and one comparison for the angles
+        if math.isfinite(x @ x) and (np.abs(x[self._angle_columns]) < self._angle_limit).all():
+            return
         dyn = self.dynamics
         if not np.all(np.isfinite(x)):
             index = int(np.flatnonzero(~np.isfinite(x))[0])
@@ -74,13 +83,20 @@ class Simulator:
             raise SimulationError(t, j + 1, "angle", angles[j],
                                   f"outside the module's valid range |q| < {dyn.angle_limit[j]:.6g} rad")
 
-    def _check_preload(self, t: float, first_loss: NDArray[np.float64]) -> None:
-        lost = self.dynamics.last_leg_force <= 0.0
-        if not np.any(lost):
+    def _check_preload(self, t: float, first_loss: NDArray[np.float64],
+                       leg_force: NDArray[np.float64] | None = None) -> None:
+        """Flag (or, if the spec says so, raise for) legs whose force ``leg_force`` (N, 2) at t,
+        default the dynamics' ``last_leg_force``, is <= 0 N."""
+        if leg_force is None:
+            leg_force = self.dynamics.last_leg_force
+        if leg_force.min() > 0.0:
+            return
+        lost = leg_force <= 0.0
+        if not lost.any():  # the minimum was NaN
             return
         if self.dynamics.spec.preload_loss_fatal:
             j, i = (int(k) for k in np.argwhere(lost)[0])
-            raise SimulationError(t, j + 1, f"leg {i + 1} force", self.dynamics.last_leg_force[j, i],
+            raise SimulationError(t, j + 1, f"leg {i + 1} force", leg_force[j, i],
                                   "the leg lost its preload (F_i <= 0) and the spec makes that fatal")
         new = lost & np.isnan(first_loss)
         first_loss[new] = t
@@ -143,7 +159,9 @@ class Simulator:
                 k1 = None
             x = step(f, t, x, t_next - t, nq, k1=k1)
         else:
-            x = step(f, t, x, dt, nq, k1=k1)
+            fused = self._fused_rk4
+            x_fused = None if fused is None else fused(t, x, dt, k1)
+            x = step(f, t, x, dt, nq, k1=k1) if x_fused is None else x_fused
         dyn.apply_constraints(t_next, x)
         self.check_state(t_next, x)
         return x
@@ -192,8 +210,26 @@ class Simulator:
 
         self.check_state(0.0, x)
         t = 0.0
+        fused = self._fused_rk4
+        leg_force = np.zeros((dyn.n_modules, 2))
+        tolerance = 1e-9 * dt
         for k in range(n_steps):
             t_next = (k + 1) * dt
+            if fused is not None and not (switches and switches[0] < t_next - tolerance):
+                # the common step: one compiled RK4 call (k1 and its leg forces included), then
+                # the same checks, record and constraints as the general path below, in its order
+                x_next = fused(t, x, dt, None, leg_force)
+                if x_next is not None:
+                    self._check_preload(t, first_loss, leg_force)
+                    if k % record_every == 0:
+                        recorder.append(self.record(t, x))
+                        if progress is not None:
+                            progress(t, t_end)
+                    dyn.apply_constraints(t_next, x_next)
+                    self.check_state(t_next, x_next)
+                    x = x_next
+                    t = t_next
+                    continue
             k1 = f(t, x)
             self._check_preload(t, first_loss)
             if k % record_every == 0:
