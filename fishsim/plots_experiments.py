@@ -1,10 +1,12 @@
 """Figures of a sweep: speed and cost-of-transport heat maps over (drive frequency, internal
-force) with the linear first-mode curve of :mod:`fishsim.modes` overlaid, and resonance curves
-(speed against frequency, one line per force). matplotlib's object API on the Agg canvas.
+force) with the linear first-mode curve of :mod:`fishsim.modes` overlaid, resonance curves
+(speed against frequency, one line per force), and heat maps of the efficiency measures in
+which resonance can show (:data:`EFFICIENCY_MAPS`). matplotlib's object API on the Agg canvas.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -14,7 +16,8 @@ from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 __all__ = ["grid_from_rows", "first_mode_curve", "write_sweep_figures", "write_thrust_figure",
-           "write_matched_vs_fixed_figures"]
+           "write_matched_vs_fixed_figures", "best_force_per_frequency", "EfficiencyMap", "EFFICIENCY_MAPS", "SHIPPED_EFFICIENCY_MAPS",
+           "write_efficiency_figures"]
 
 
 def grid_from_rows(rows: list[dict[str, Any]], key: str) -> tuple[NDArray, NDArray, NDArray]:
@@ -44,16 +47,28 @@ def first_mode_curve(spec, fluid, head: str, drive: str, num: int = 60) -> tuple
     return freqs, np.array([analysis.match(f).parameter for f in freqs])
 
 
-def _heatmap(path: Path, freqs, forces, values, title: str, label: str, curve, cmap: str) -> None:
+def best_force_per_frequency(forces: NDArray, values: NDArray, maximise: bool) -> NDArray:
+    """(F,) grid force (N) with the largest (``maximise``) or smallest ``values`` (F, G) in each
+    frequency row; NaN values are skipped, NaN where a row has none."""
+    values = np.asarray(values, dtype=float)
+    filled = np.where(np.isfinite(values), values, -np.inf if maximise else np.inf)
+    best = np.argmax(filled, axis=1) if maximise else np.argmin(filled, axis=1)
+    return np.where(np.any(np.isfinite(values), axis=1), np.asarray(forces, dtype=float)[best], np.nan)
+
+
+def _heatmap(path: Path, freqs, forces, values, title: str, label: str, curve, cmap: str,
+             maximise: bool | None = None) -> None:
     fig = Figure(figsize=(6.4, 4.8))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     mesh = ax.pcolormesh(freqs, forces, values.T, shading="nearest", cmap=cmap)
     fig.colorbar(mesh, ax=ax, label=label)
     ax.plot(curve[0], curve[1], "w--", lw=2, label="first wet mode = drive frequency (linear)")
-    best = np.nanargmax(values, axis=1) if "speed" in label else np.nanargmin(values, axis=1)
-    ok = np.any(np.isfinite(values), axis=1)
-    ax.plot(freqs[ok], forces[best[ok]], "k^", ms=8, label="best force per frequency")
+    maximise = "speed" in label if maximise is None else maximise
+    best = best_force_per_frequency(forces, values, maximise)
+    ok = np.isfinite(best)
+    ax.plot(freqs[ok], best[ok], "k^", ms=8,
+            label="best force per frequency" + ("" if maximise else " (lowest)"))
     ax.set_xlim(freqs.min() - 0.5 * _step(freqs), freqs.max() + 0.5 * _step(freqs))
     ax.set_ylim(forces.min() - 0.5 * _step(forces), forces.max() + 0.5 * _step(forces))
     ax.set_xlabel("drive frequency (Hz)")
@@ -62,6 +77,63 @@ def _heatmap(path: Path, freqs, forces, values, title: str, label: str, curve, c
     ax.legend(loc="upper left", fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
+
+
+@dataclass(frozen=True)
+class EfficiencyMap:
+    """One efficiency heat map: the metrics-table column it shows, its file name, title, colour
+    bar label (with units), whether larger is better, and the colour map."""
+
+    column: str
+    file_name: str
+    title: str
+    label: str
+    maximise: bool
+    cmap: str
+
+
+EFFICIENCY_MAPS: dict[str, EfficiencyMap] = {m.column: m for m in (
+    EfficiencyMap("drive_power_factor", "drive_power_factor_heatmap.png",
+                  "Drive power factor P / (rms torque x rms rate)", "drive power factor (-)", True, "viridis"),
+    EfficiencyMap("froude_efficiency", "froude_efficiency_heatmap.png",
+                  "Froude efficiency <T_tail> U / <P>", "Froude efficiency (-)", True, "viridis"),
+    EfficiencyMap("froude_efficiency_positive_power", "froude_efficiency_positive_power_heatmap.png",
+                  "Froude efficiency on positive power <T_tail> U / <P+>", "Froude efficiency, P+ (-)", True,
+                  "viridis"),
+)}
+"""Every efficiency heat map :func:`write_efficiency_figures` can draw, by metrics column."""
+
+SHIPPED_EFFICIENCY_MAPS: tuple[str, ...] = ("drive_power_factor", "froude_efficiency")
+"""The ones ``fishsim run`` writes for a free-swimming sweep (see the README for what they show)."""
+
+
+def write_efficiency_figures(rows: list[dict[str, Any]], out_dir: str | Path, spec, fluid, head: str, drive: str,
+                             columns: tuple[str, ...] = SHIPPED_EFFICIENCY_MAPS) -> list[Path]:
+    """Heat maps over (drive frequency, internal force) of the efficiency ``columns`` (keys of
+    :data:`EFFICIENCY_MAPS`), each with the linear first-mode curve and the best force per
+    frequency marked. Returns the written paths (none unless >= 2 frequencies and >= 2 forces).
+
+    Raises:
+        ValueError: a column that is not in EFFICIENCY_MAPS.
+    """
+    unknown = [c for c in columns if c not in EFFICIENCY_MAPS]
+    if unknown:
+        raise ValueError(f"no efficiency heat map for {unknown}; known: {sorted(EFFICIENCY_MAPS)}")
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    paths: list[Path] = []
+    curve = None
+    for column in columns:
+        spec_map = EFFICIENCY_MAPS[column]
+        freqs, forces, values = grid_from_rows(rows, column)
+        if freqs.size < 2 or forces.size < 2:
+            return paths
+        curve = first_mode_curve(spec, fluid, head, drive) if curve is None else curve
+        path = out / spec_map.file_name
+        _heatmap(path, freqs, forces, values, spec_map.title, spec_map.label, curve, spec_map.cmap,
+                 maximise=spec_map.maximise)
+        paths.append(path)
+    return paths
 
 
 def _step(axis: NDArray) -> float:

@@ -48,9 +48,13 @@ def synthetic(ramp_periods: float = 0.0, n_periods: int = 10, samples_per_period
     legs = 40.0 + 5.0 * np.sin(omega * t)
     data["leg_force"] = np.repeat(legs[:, None, None], 4, axis=1).repeat(2, axis=2)
     data["preload_lost"] = data["leg_force"] <= 0
+    data["tail_force"] = np.zeros((n, 2))  # no thrust, no drive torque: the efficiency tests set them
+    data["drive_torque"] = np.zeros(n)
+    data["drive_rate"] = np.zeros(n)
     for name in SERIES:
         if name not in ("t", "head_position", "tail_position", "base_pose", "drive_angle", "joint_angle",
-                        "drive_frequency", "drive_power", "leg_force", "preload_lost"):
+                        "drive_frequency", "drive_power", "leg_force", "preload_lost", "tail_force",
+                        "drive_torque", "drive_rate"):
             data[name] = np.zeros((n, 1))
     return spec, Trajectory(**data, dt=t[1] - t[0], record_every=1, integrator="rk4",
                             preload_first_loss=np.full((4, 2), np.nan))
@@ -146,3 +150,125 @@ def test_real_tethered_flapping_gives_forward_thrust() -> None:
     m = compute_metrics(tr, spec, fluid=fluid)
     assert m.periodic
     assert m.mean_thrust_n > 1.0
+
+
+# ---------------------------------------------------------------- efficiency measures
+RATE_AMPLITUDE = 0.3 * 2 * math.pi * F  # rad/s: the synthetic drive angle is 0.3 sin(omega t)
+TORQUE_AMPLITUDE = 0.8  # N m
+THRUST = 0.35  # N, mean forward Lighthill tail force
+
+
+def synthetic_drive(phase: float, samples_per_period: int = 400):
+    """The synthetic swimmer (heading 30 deg, U, A) with drive rate Omega cos(omega t) (the
+    derivative of its drive angle), drive torque tau0 cos(omega t - phase), drive power their
+    product, and a world tail force (THRUST + 0.2 sin 2 omega t) e + 0.15 sin(omega t) e_perp
+    (e = the heading), so the forward tail force averages to THRUST exactly."""
+    spec, tr = synthetic(samples_per_period=samples_per_period)
+    omega = 2 * math.pi * F
+    t = tr.t
+    rate = RATE_AMPLITUDE * np.cos(omega * t)
+    torque = TORQUE_AMPLITUDE * np.cos(omega * t - phase)
+    heading = math.radians(30.0)
+    e = np.array([math.cos(heading), math.sin(heading)])
+    e_perp = np.array([-e[1], e[0]])
+    tail_force = ((THRUST + 0.2 * np.sin(2 * omega * t))[:, None] * e
+                  + (0.15 * np.sin(omega * t))[:, None] * e_perp)
+    return spec, dataclasses.replace(tr, drive_rate=rate, drive_torque=torque, drive_power=torque * rate,
+                                     tail_force=tail_force)
+
+
+@pytest.mark.parametrize("phase", [0.0, 0.6, 1.2])
+def test_efficiency_measures_of_a_sinusoidal_drive(phase: float) -> None:
+    """Torque tau0 cos(wt - phi) on rate Omega cos(wt): P = Omega tau0 cos(phi) / 2, power factor
+    cos(phi) (rms tau0/sqrt2 and Omega/sqrt2), positive power Omega tau0 ((pi - phi) cos phi +
+    sin phi) / (2 pi) (the mean of max(cos phi + cos psi, 0) over psi), Froude efficiency THRUST U / P.
+    Tolerances: P, PF, tail thrust and eta are trigonometric polynomials over whole periods, which
+    the trapezoid rule integrates exactly (1e-9 for round-off); P+ has two kinks a period, where
+    the trapezoid errs by <= |dP/dt| h^2 / 8 each: < 2e-5 relative at 400 samples a period, so 1e-4."""
+    spec, tr = synthetic_drive(phase)
+    m = compute_metrics(tr, spec)
+    power = RATE_AMPLITUDE * TORQUE_AMPLITUDE * math.cos(phase) / 2
+    positive = RATE_AMPLITUDE * TORQUE_AMPLITUDE * ((math.pi - phase) * math.cos(phase) + math.sin(phase)) / (2 * math.pi)
+    assert m.mean_drive_power_w == pytest.approx(power, rel=1e-9)
+    assert m.drive_power_factor == pytest.approx(math.cos(phase), rel=1e-9)
+    assert m.mean_positive_drive_power_w == pytest.approx(positive, rel=1e-4)
+    assert m.mean_tail_thrust_n == pytest.approx(THRUST, rel=1e-9)
+    assert m.froude_efficiency == pytest.approx(THRUST * U / power, rel=1e-9)
+    assert m.froude_efficiency_positive_power == pytest.approx(THRUST * U / positive, rel=1e-4)
+
+
+def test_power_factor_of_a_purely_reactive_load_is_zero() -> None:
+    """Torque in quadrature with the rate (a spring or a mass at the drive): no mean power, power
+    factor 0 (to 1e-9: round-off of an exact trapezoid integral), and no Froude efficiency (NaN:
+    no power to divide by). The positive power is Omega tau0 / (2 pi): the half-wave the drive
+    puts in and gets back (1e-4 as above)."""
+    spec, tr = synthetic_drive(math.pi / 2)
+    m = compute_metrics(tr, spec)
+    assert m.drive_power_factor == pytest.approx(0.0, abs=1e-9)
+    assert m.mean_positive_drive_power_w == pytest.approx(RATE_AMPLITUDE * TORQUE_AMPLITUDE / (2 * math.pi), rel=1e-4)
+    assert math.isnan(m.froude_efficiency) or abs(m.mean_drive_power_w) < 1e-12
+
+
+def test_efficiency_measures_are_nan_without_drive_motion_or_speed() -> None:
+    """No drive torque or rate (the base synthetic swimmer): the power factor is undefined (NaN);
+    a fish that does not move forward has no Froude efficiency."""
+    spec, tr = synthetic()
+    m = compute_metrics(tr, spec)
+    assert math.isnan(m.drive_power_factor)
+    spec, tr = synthetic_drive(0.3)
+    still = np.repeat(tr.head_position[:1], len(tr), axis=0)
+    m = compute_metrics(dataclasses.replace(tr, head_position=still), spec)
+    assert m.mean_speed_m_s == 0.0
+    assert math.isnan(m.froude_efficiency) and math.isnan(m.froude_efficiency_positive_power)
+
+
+def _free_run(frequency_hz: float, force_n: float):
+    spec = default_fish(4, "free")
+    tr = Simulator(spec, fluid=FluidSpec(), drive=AngleDrive(0.3, frequency_hz), forces=force_n,
+                   dt=4e-3).run(6.0, record_every=2)
+    return compute_metrics(tr, spec)
+
+
+def test_real_runs_power_factor_shows_resonance() -> None:
+    """Default fish, exact angle drive 0.3 rad, 6 s. The drive power factor peaks where the body
+    is tuned to the drive: at 1.8 Hz (first wet mode at ~17 N) the soft body (10 N) is near
+    resonance, PF seen 0.91, and the stiff one (100 N, far above) PF seen 0.45; at 2.5 Hz (mode
+    at ~91 N) the order turns: 10 N seen 0.77 < 55 N seen 0.91. The margins asserted (0.3 and
+    0.08) would fail if the internal force had no effect on the drive's load. Also checked on
+    the real run: P+ >= P (a rectified mean), |PF| <= 1 (Cauchy-Schwarz), forward tail thrust
+    and a Froude efficiency inside (0, 1) (seen 0.34-0.44 over the resonance sweep)."""
+    soft_low, stiff_low = _free_run(1.8, 10.0), _free_run(1.8, 100.0)
+    soft_high, tuned_high = _free_run(2.5, 10.0), _free_run(2.5, 55.0)
+    assert soft_low.drive_power_factor - stiff_low.drive_power_factor > 0.3
+    assert tuned_high.drive_power_factor - soft_high.drive_power_factor > 0.08
+    for m in (soft_low, stiff_low, soft_high, tuned_high):
+        assert m.periodic
+        assert m.mean_positive_drive_power_w >= m.mean_drive_power_w > 0
+        assert 0 < m.drive_power_factor <= 1
+        assert m.mean_tail_thrust_n > 0
+        assert 0 < m.froude_efficiency < 1 and m.froude_efficiency_positive_power <= m.froude_efficiency
+
+
+def test_best_force_per_frequency_maximises_or_minimises_and_skips_nan() -> None:
+    from fishsim.plots_experiments import best_force_per_frequency
+
+    forces = np.array([10.0, 20.0, 30.0])
+    values = np.array([[1.0, 3.0, 2.0], [np.nan, 1.0, 5.0], [np.nan, np.nan, np.nan]])
+    np.testing.assert_array_equal(best_force_per_frequency(forces, values, True), [20.0, 30.0, np.nan])
+    np.testing.assert_array_equal(best_force_per_frequency(forces, values, False), [10.0, 20.0, np.nan])
+
+
+def test_efficiency_figures_are_written_and_unknown_columns_refused(tmp_path) -> None:
+    """Rows of a 2 x 2 grid (the efficiency columns only) give one PNG per shipped map; a
+    column without a map is an error naming the known ones."""
+    from fishsim.plots_experiments import EFFICIENCY_MAPS, SHIPPED_EFFICIENCY_MAPS, write_efficiency_figures
+
+    spec = default_fish(4, "free")
+    rows = [{"frequency_hz": f, "force_n": g, **{c: 0.5 + 0.01 * g - 0.1 * f for c in EFFICIENCY_MAPS}}
+            for f in (1.9, 2.3) for g in (20.0, 60.0)]
+    paths = write_efficiency_figures(rows, tmp_path, spec, FluidSpec(), "free", "held")
+    assert [p.name for p in paths] == [EFFICIENCY_MAPS[c].file_name for c in SHIPPED_EFFICIENCY_MAPS]
+    for p in paths:
+        assert p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(ValueError, match="no efficiency heat map for \\['speed'\\]; known"):
+        write_efficiency_figures(rows, tmp_path, spec, FluidSpec(), "free", "held", ("speed",))

@@ -36,7 +36,7 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
     from tqdm import tqdm
 
     from fishsim.experiments.sweep import ProcessExecutor, SerialExecutor, plan_runs, run_sweep
-    from fishsim.plots_experiments import write_sweep_figures, write_thrust_figure
+    from fishsim.plots_experiments import write_efficiency_figures, write_sweep_figures, write_thrust_figure
     from fishsim.viz import check_output_path
 
     scenario = load_scenario(scenario_file)
@@ -72,6 +72,8 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
             figures = [write_thrust_figure(result.rows, out)]
         else:
             figures = write_sweep_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head, drive)
+            figures += write_efficiency_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head,
+                                                drive)
     if scenario.compare is None and head == "free" and len(scenario.frequencies_hz) >= 2 \
             and len(scenario.forces_n) >= 3:
         _ridge(scenario, result.rows, out, drive)

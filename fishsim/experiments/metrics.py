@@ -32,6 +32,26 @@ Definitions (all over that window [t_start, t_end], a whole number of periods):
 * peak leg force and lowest leg force over the window, and whether any leg lost its preload
   (F_i <= 0) at any step of the whole run.
 
+Efficiency measures in which resonance can show (cost of transport cannot with an exact angle
+drive of fixed amplitude: a body near resonance beats its tail harder and so spends more):
+
+* mean positive drive power P+ = <max(tau_drive theta_drive', 0)> (W): what a drive that
+  cannot take energy back pays; P+ >= P, equal when the drive never brakes;
+* mean tail thrust T = <F_tail . e> (N): the forward (mean-heading, +x when clamped) component
+  of the world Lighthill trailing-edge force (``Trajectory.tail_force``);
+* Froude efficiency eta = T U / P and eta+ = T U / P+ (dimensionless; NaN unless U > 0 and the
+  power is > 0): the share of the drive's power that goes into the tail's thrust power;
+* drive power factor PF = P / (rms(tau_drive) rms(theta_drive')) (dimensionless, in [-1, 1]):
+  cos of the phase between drive torque and drive rate for sinusoids; 1 when the drive sees a
+  purely resistive load (the body's inertia and stiffness cancel at the drive: resonance), lower
+  when part of the torque only pumps energy back and forth (reactive power). NaN if either rms is 0.
+
+Two other candidates are not columns because they follow from columns already in the table and,
+in the resonance sweep, do not show resonance (both are ranked best at the softest force at every
+frequency; README, "What the sweeps show"): the power per squared tail amplitude
+P / A^2 (W/m^2) = mean_drive_power_w / tail_amplitude_m^2, and the speed per power at equal
+tail amplitude U A^2 / P (m^3/J).
+
 Units SI: s, Hz, m, m/s, rad, W, N, J/(kg m).
 """
 
@@ -76,6 +96,11 @@ class SwimMetrics:
     peak_leg_force_n: float
     min_leg_force_n: float
     preload_lost: bool
+    mean_positive_drive_power_w: float
+    mean_tail_thrust_n: float
+    froude_efficiency: float
+    froude_efficiency_positive_power: float
+    drive_power_factor: float
 
     def as_row(self) -> dict[str, float | int | bool]:
         """Flat dict for a table: tuples become ``name_1 .. name_N`` columns."""
@@ -245,6 +270,10 @@ def compute_metrics(tr: Trajectory, spec: FishSpec, *, fluid=None, rtol: float =
 
     power = float(_window_integral(t, tr.drive_power, a, b) / (b - a))
     positive = speed > 0
+    power_positive = float(_window_integral(t, np.maximum(tr.drive_power, 0.0), a, b) / (b - a))
+    tail_thrust = float(_window_integral(t, tr.tail_force @ e, a, b) / (b - a))
+    rms_torque = math.sqrt(max(float(_window_integral(t, tr.drive_torque**2, a, b)) / (b - a), 0.0))
+    rms_rate = math.sqrt(max(float(_window_integral(t, tr.drive_rate**2, a, b)) / (b - a), 0.0))
     legs = tr.leg_force[sel]
     thrust = _tethered_thrust(tr, spec, fluid, a, b) if clamped else math.nan
     return SwimMetrics(
@@ -259,4 +288,10 @@ def compute_metrics(tr: Trajectory, spec: FishSpec, *, fluid=None, rtol: float =
         mean_thrust_n=thrust,
         peak_leg_force_n=float(legs.max()), min_leg_force_n=float(legs.min()),
         preload_lost=bool(np.any(tr.preload_lost) or np.any(np.isfinite(tr.preload_first_loss))),
+        mean_positive_drive_power_w=power_positive,
+        mean_tail_thrust_n=tail_thrust,
+        froude_efficiency=tail_thrust * speed / power if positive and power > 0 else math.nan,
+        froude_efficiency_positive_power=(tail_thrust * speed / power_positive
+                                          if positive and power_positive > 0 else math.nan),
+        drive_power_factor=power / (rms_torque * rms_rate) if rms_torque > 0 and rms_rate > 0 else math.nan,
     )
