@@ -18,7 +18,8 @@ Cases (simulated seconds per wall-clock second, median and min-max over repeats)
    (c) as (b) through ``mujoco.rollout`` (no Python per step at all: MuJoCo's own speed).
 3. Gymnasium Swimmer-v5 (dt = 0.04 s per env step), fixed random actions.
 
-Step costs: one ``FishDynamics.derivative``, one ``evaluate`` (the record path) and one ``rk4_step`` in µs
+Step costs: one ``FishDynamics.derivative``, one ``evaluate`` (the record path), one ``rk4_step`` around
+``derivative`` and (numba) the fused compiled ``FishDynamics.rk4_step`` that ``Simulator.run`` takes, in µs
 per backend, as multiples of Pinocchio's
 bare ``crba`` + ``np.linalg.solve`` on the same model (also shown: crba + LAPACK dposv, and aba).
 
@@ -131,6 +132,10 @@ def bench_step_costs(case: FishCase, number: int, repeats: int) -> dict[str, lis
         costs[f"derivative ({backend})"] = _micro(lambda: f(t, x), scale * number, repeats)
         costs[f"evaluate ({backend})"] = _micro(lambda: dyn.evaluate(t, x), scale * number // 2, repeats)
         costs[f"rk4_step ({backend})"] = _micro(lambda: rk4_step(f, t, x, dt, nq), scale * max(number // 4, 1), repeats)
+        fused = getattr(dyn, "rk4_step", None)
+        if fused is not None and fused(t, x, dt) is not None:  # the compiled RK4 step Simulator.run takes
+            costs[f"fused FishDynamics.rk4_step ({backend})"] = _micro(lambda: fused(t, x, dt), scale * max(number // 4, 1),
+                                                                        repeats)
     return costs | {
         "crba+np.linalg.solve": _micro(crba_solve, 10 * number, repeats),
         "crba+dposv": _micro(crba_dposv, 10 * number, repeats),
