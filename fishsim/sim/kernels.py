@@ -716,7 +716,7 @@ def fish_kernel(dynamics: Any) -> FishKernel:
 
 
 def compile_kernels() -> float:
-    """Compile (or load from numba's cache) the kernel on a tiny fish; the wall time, s."""
+    """Compile (or load from numba's cache) the kernel and the fused RK4 step on a tiny fish; the wall time, s."""
     import time
 
     from fishsim.body import default_fish
@@ -725,5 +725,7 @@ def compile_kernels() -> float:
 
     t0 = time.perf_counter()
     dyn = FishDynamics(default_fish(1), fluid=FluidSpec(), backend="numba")
-    dyn.derivative(0.0, dyn.initial_state())
+    x = dyn.initial_state()
+    dyn.derivative(0.0, x)
+    dyn.rk4_step(0.0, x, 1e-3)  # the fused step Simulator.run takes
     return time.perf_counter() - t0
