@@ -29,9 +29,9 @@ revolute-z with unrotated placements (``build_model``'s fish; :class:`PlanarChai
 * The linear solve by Cholesky on the (reduced) total mass matrix; the kernel reports when the
   matrix is not positive definite and the caller solves by LU instead (as ``_solve_spd``).
 
-Compiled with ``cache=True``: the first call on a machine compiles (about 5 s on the 2-core
-development machine, :func:`compile_kernels`); later processes load the cached machine code
-(about 0.2 s, including building a fish). numba is optional: ``FishDynamics(backend="auto")``,
+Compiled with ``cache=True``: the first call on a machine compiles (about 10 s, the fused RK4
+step included, on the 2-core development machine, :func:`compile_kernels`); later processes load
+the cached machine code (about 0.2 s, including building a fish). numba is optional: ``FishDynamics(backend="auto")``,
 the default, falls back to the numpy path when this module cannot be imported.
 """
 
