@@ -51,7 +51,8 @@ def test_run_writes_table_parquet_resolved_scenario_and_figures(tmp_path: Path) 
     np.testing.assert_allclose(table.column("mean_speed_m_s").to_numpy(), [float(r["mean_speed_m_s"]) for r in rows])
     resolved = json.loads((out / "resolved_scenario.json").read_text())
     assert resolved["fluid"]["density_kg_m3"] == 1000.0 and resolved["run"]["integrator"] == "rk4"
-    for name in ("speed_heatmap.png", "cost_of_transport_heatmap.png", "resonance_curves.png"):
+    for name in ("speed_heatmap.png", "cost_of_transport_heatmap.png", "resonance_curves.png",
+                 "drive_power_factor_heatmap.png", "froude_efficiency_heatmap.png"):
         assert (out / name).stat().st_size > 10_000
     assert len(list((out / "runs").glob("run_*.json"))) == 4
     # a second plain run into the same folder refuses (one line, exit 1)

@@ -93,7 +93,8 @@ def test_resonance_sweep_runs_and_writes_the_ridge(tmp_path: Path) -> None:
     assert [p["frequency_hz"] for p in ridge["points"]] == [1.9, 2.3]
     assert all(p["modal_match_force_n"] > 0 for p in ridge["points"])
     assert "exponent_n" in ridge and ridge["published_exponent_n"] == 2.0
-    for name in ("speed_heatmap.png", "cost_of_transport_heatmap.png", "resonance_curves.png"):
+    for name in ("speed_heatmap.png", "cost_of_transport_heatmap.png", "resonance_curves.png",
+                 "drive_power_factor_heatmap.png", "froude_efficiency_heatmap.png"):
         assert (out / name).stat().st_size > 10_000
 
 
