@@ -97,3 +97,31 @@ def test_drive_ramp_key(tmp_path):
     f.write_text(base.format(ramp=-1.0))
     with pytest.raises(ScenarioError, match=r"r\.toml.*drive\.ramp_s.*greater than or equal to 0"):
         load_scenario(f)
+
+
+@pytest.mark.parametrize(
+    "schedule,extra,match",
+    [
+        ('kind = "constant"\nforce_n = 50.0\ndetuning = 0.9', "", r"detuning applies to kind = 'matched' only"),
+        ('kind = "matched"\ndetuning = 0.2', "", r"schedule\.detuning.*greater than or equal to 0\.5"),
+        ('kind = "matched"\ndetuning = 2.0', "", r"schedule\.detuning.*less than or equal to 1\.5"),
+        ('kind = "constant"\nforce_n = 50.0', "[compare]\nfixed_forces_n = [30.0, 60.0]\n",
+         r"compare\.fixed_forces_n compares fixed forces with a matched schedule"),
+        ('kind = "matched"', "[compare]\nfixed_forces_n = [30.0, 60.0]\nextra_key = 1\n",
+         r"compare\.extra_key: unknown key"),
+    ],
+)
+def test_detuning_and_compare_validation(tmp_path, schedule, extra, match):
+    """The matched schedule's detuning and the [compare] section: each misuse names the key and
+    what is allowed, as one ScenarioError naming the file."""
+    from fishsim.scenario import ScenarioError, load_scenario
+
+    f = tmp_path / "c.toml"
+    f.write_text('name = "c"\n[drive]\nkind = "angle"\namplitude_deg = 10.0\nfrequency_hz = 2.0\n'
+                 f"[schedule]\n{schedule}\n{extra}")
+    with pytest.raises(ScenarioError, match=r"c\.toml") as e:
+        load_scenario(f)
+    assert len(str(e.value).splitlines()) == 1
+    import re
+
+    assert re.search(match, str(e.value)), str(e.value)
