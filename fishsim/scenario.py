@@ -112,6 +112,7 @@ class FluidSection(_Section):
     skin_friction_coefficient: NonNegativeFloat = 0.02
     lighthill: bool = True
     lighthill_beta: NonNegativeFloat = 1.0
+    fin_added_mass: bool = False
 
     def spec(self):
         """The :class:`fishsim.hydro.FluidSpec`."""
@@ -121,7 +122,8 @@ class FluidSection(_Section):
                          added_mass_coefficient=self.added_mass_coefficient, drag=self.drag,
                          normal_drag_coefficient=self.normal_drag_coefficient,
                          skin_friction_coefficient=self.skin_friction_coefficient,
-                         lighthill=self.lighthill, lighthill_beta=self.lighthill_beta)
+                         lighthill=self.lighthill, lighthill_beta=self.lighthill_beta,
+                         fin_added_mass=self.fin_added_mass)
 
 
 class DriveSection(_Section):

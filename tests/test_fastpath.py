@@ -41,6 +41,8 @@ FLUIDS = {
     "current, Lighthill only": FluidSpec(current=(0.3, -0.1), added_mass=False, drag=False),
     "still, no added mass": FluidSpec(added_mass=False),
     "current, 8 Gauss points": FluidSpec(current=(0.05, 0.05), gauss_points=8),
+    "current, all terms, fin strip": FluidSpec(current=(0.1, -0.05), fin_added_mass=True),
+    "still, fin strip added mass only": FluidSpec(drag=False, lighthill=False, fin_added_mass=True),
 }
 DRIVES = {
     "none": None,
@@ -201,7 +203,7 @@ def test_unknown_fluid_term_is_rejected() -> None:
     class ExtraTerm:
         name = "extra"
 
-        def mass_diagonal(self):
+        def local_mass(self):
             return None
 
         def evaluate(self, flow):

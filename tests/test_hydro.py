@@ -219,7 +219,8 @@ def test_chain_helper_drift_is_jdot_v() -> None:
 # ----------------------------------------------------------------------------- reference loop
 def reference_loop(fluid: FluidSpec, shape: SegmentShape, seg: SegmentState) -> tuple:
     """Per-segment loop written from the formulas in DESIGN.md / the brief, not from the library:
-    explicit 3x3 M_A and C_A(nu) matrices, a loop over Gauss points, the Lighthill end force."""
+    explicit 3x3 M_A and C_A(nu) matrices, a loop over Gauss points, the Lighthill end force; the
+    caudal fin as a separate strip at its own centre (not the library's parallel-axis M_A)."""
     nv = seg.jacobian.shape[2]
     rho, current = fluid.density, np.array(fluid.current)
     mass = np.zeros((nv, nv))
@@ -240,6 +241,19 @@ def reference_loop(fluid: FluidSpec, shape: SegmentShape, seg: SegmentState) -> 
             bias = m_a @ (seg.drift[j] - np.array([c_dot[0], c_dot[1], 0.0])) + c_a @ nu_r
             terms["added_mass"] -= jac.T @ bias
             mass += jac.T @ m_a @ jac
+            if fluid.fin_added_mass and j == shape.n_segments - 1:
+                # the caudal fin: its own strip (length c, depth s) at its own centre, e behind the
+                # last segment's centre, with that segment's twist, drift and Jacobian moved there
+                chord = shape.fin_chord
+                m_f = fluid.added_mass_coefficient * rho * np.pi * shape.fin_span**2 / 4 * chord
+                e = -(length + chord) / 2
+                move = np.array([[1.0, 0, 0], [0, 1, e], [0, 0, 1]])  # twist at centre -> at fin centre
+                u_f, v_f, _ = move @ nu_r
+                m_fin = np.diag([0.0, m_f, m_f * chord**2 / 12])
+                c_fin = np.array([[0, 0, -m_f * v_f], [0, 0, 0.0 * u_f], [m_f * v_f, -0.0 * u_f, 0]])
+                bias_fin = m_fin @ move @ (seg.drift[j] - np.array([c_dot[0], c_dot[1], 0.0])) + c_fin @ move @ nu_r
+                terms["added_mass"] -= (move @ jac).T @ bias_fin
+                mass += (move @ jac).T @ m_fin @ (move @ jac)
         if fluid.drag:
             a, b = max(depth, width) / 2, min(depth, width) / 2
             from scipy.special import ellipe
@@ -264,14 +278,15 @@ def reference_loop(fluid: FluidSpec, shape: SegmentShape, seg: SegmentState) -> 
     return mass, terms, tail_world
 
 
+@pytest.mark.parametrize("fin", [True, False])
 @pytest.mark.parametrize("shedding", [True, False])
 @pytest.mark.parametrize("gauss_points", [1, 5, 8])
-def test_vectorised_aggregator_equals_reference_loop(gauss_points: int, shedding: bool) -> None:
-    """Random states (and a planar chain) with a current: every output equals the loop to
-    1e-12 absolute (values are O(1-10), so this is rounding level)."""
+def test_vectorised_aggregator_equals_reference_loop(gauss_points: int, shedding: bool, fin: bool) -> None:
+    """Random states (and a planar chain) with a current, with and without the fin strip: every
+    output equals the loop to 1e-12 absolute (values are O(1-10), so this is rounding level)."""
     rng = np.random.default_rng(gauss_points)
     shape = make_shape(5)
-    fluid = FluidSpec(current=(0.3, -0.2), gauss_points=gauss_points)
+    fluid = FluidSpec(current=(0.3, -0.2), gauss_points=gauss_points, fin_added_mass=fin)
     hydro = Hydrodynamics(fluid, shape)
     states = [random_state(rng, 5, 9) for _ in range(20)]
     states.append(planar_chain_state(rng.normal(size=7), rng.normal(size=7), shape.length))

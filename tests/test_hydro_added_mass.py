@@ -9,7 +9,7 @@ from test_hydro import make_shape, planar_chain_state, random_state, rot
 
 from fishsim.hydro import FluidSpec, Hydrodynamics, SegmentShape, SegmentState, StripAddedMass
 
-ADDED_MASS_ONLY = FluidSpec.dry(added_mass=True)
+ADDED_MASS_ONLY = FluidSpec.dry(added_mass=True, fin_added_mass=True)
 
 
 def single_body(shape: SegmentShape, angle: float, twist: np.ndarray, drift: np.ndarray | None = None) -> SegmentState:
@@ -30,25 +30,54 @@ def single_body(shape: SegmentShape, angle: float, twist: np.ndarray, drift: np.
 SHAPE_1 = SegmentShape([0.3], [0.08], [0.03], fin_span=0.1, fin_chord=0.05)
 M22 = 1000.0 * np.pi * 0.08**2 / 4 * 0.3  # C_a = 1
 M66 = M22 * 0.3**2 / 12
+# the caudal fin (span 0.1, chord 0.05) as a strip centred E = -(0.3 + 0.05)/2 from the centre
+M_FIN = 1000.0 * np.pi * 0.1**2 / 4 * 0.05
+E = -(0.3 + 0.05) / 2
+MASS_1 = np.array([[0.0, 0.0, 0.0], [0.0, M22 + M_FIN, M_FIN * E], [0.0, M_FIN * E, M66 + M_FIN * (0.05**2 / 12 + E**2)]])
 
 
 def test_added_mass_values() -> None:
-    """m22 = C_a rho pi d^2 L / 4, m66 = m22 L^2/12, m11 = 0 (rounding tolerance)."""
-    term = StripAddedMass(FluidSpec(added_mass_coefficient=1.3, density=1025.0), SHAPE_1)
-    m22 = 1.3 * 1025.0 * np.pi * 0.08**2 / 4 * 0.3
-    np.testing.assert_allclose(term.mass_diagonal(), [[0.0, m22, m22 * 0.09 / 12]], rtol=1e-14)
+    """m22 = C_a rho pi d^2 L / 4, m66 = m22 L^2/12, m11 = 0, plus the fin strip
+    m_f = C_a rho pi s^2 c / 4 moved by e = -(L + c)/2: m22 += m_f, m26 += m_f e,
+    m66 += m_f (c^2/12 + e^2) (rounding tolerance)."""
+    term = StripAddedMass(FluidSpec(added_mass_coefficient=1.3, density=1025.0, fin_added_mass=True), SHAPE_1)
+    scale = 1.3 * 1.025
+    np.testing.assert_allclose(term.local_mass(), [scale * MASS_1], rtol=1e-14, atol=1e-16)
+    assert term.fin_mass == pytest.approx(scale * M_FIN, rel=1e-14)
+    assert term.fin_offset == pytest.approx(E, rel=1e-14)
+    two = StripAddedMass(FluidSpec(fin_added_mass=True), make_shape(2))  # the fin sits on the last segment only
+    assert not np.any(two.local_mass()[0][[0, 0, 1, 2], [1, 2, 2, 1]])
+    assert two.local_mass()[1][1, 2] < 0
+
+
+def test_fin_strip_kinetic_energy() -> None:
+    """Independent of the parallel-axis algebra: 1/2 nu^T M_A nu of one segment equals the
+    added-mass energy integrated along segment plus fin, 1/2 int m'(x) (v + r x)^2 dx with
+    m' = rho pi d^2/4 on the segment and rho pi s^2/4 on the fin (Gauss-Legendre, exact for
+    this quadratic; tolerance 1e-12 relative)."""
+    rng = np.random.default_rng(21)
+    mass = StripAddedMass(FluidSpec(fin_added_mass=True), SHAPE_1).local_mass()[0]
+    nodes, weights = np.polynomial.legendre.leggauss(3)
+    for _ in range(10):
+        u, v, r = rng.normal(size=3)
+        energy = 0.0
+        for lo, hi, depth in ((-0.15, 0.15, 0.08), (-0.15 - 0.05, -0.15, 0.1)):
+            x = (hi - lo) / 2 * nodes + (hi + lo) / 2
+            energy += 0.5 * np.sum((hi - lo) / 2 * weights * 1000.0 * np.pi * depth**2 / 4 * (v + r * x) ** 2)
+        nu = np.array([u, v, r])
+        assert 0.5 * nu @ mass @ nu == pytest.approx(energy, rel=1e-12)
 
 
 def test_munk_moment() -> None:
-    """Velocity at an angle to the axis, no rotation: moment -(m22 - m11) u w on the body, no
-    force (closed form, rounding tolerance 1e-12). Negative for u, w > 0: it turns the body
+    """Velocity at an angle to the axis, no rotation: moment -(m22 - m11) u w on the body (m22
+    with the fin's m_f), no force (closed form, rounding tolerance 1e-12). Negative for u, w > 0: it turns the body
     broadside to its motion (Munk's destabilising moment)."""
     hydro = Hydrodynamics(ADDED_MASS_ONLY, SHAPE_1)
     speed, alpha = 0.7, np.deg2rad(20.0)
     u, w = speed * np.cos(alpha), speed * np.sin(alpha)
     for angle in (0.0, 1.1):  # the world heading does not matter in still water
         result = hydro.evaluate(single_body(SHAPE_1, angle, [u, w, 0.0]), 0.0)
-        np.testing.assert_allclose(result.segment_wrench[0], [0.0, 0.0, -(M22 - 0.0) * u * w], atol=1e-12)
+        np.testing.assert_allclose(result.segment_wrench[0], [0.0, 0.0, -(MASS_1[1, 1] - 0.0) * u * w], atol=1e-12)
         assert result.segment_wrench[0, 2] < 0
 
 
@@ -58,10 +87,10 @@ def test_coriolis_does_no_work() -> None:
     twists and headings, to 1e-12 of nu_r^T M_A nu_r / 1 s (rounding)."""
     rng = np.random.default_rng(11)
     shape = make_shape(6)
-    term = StripAddedMass(FluidSpec(), shape)
-    mass = term.mass_diagonal()
+    term = StripAddedMass(FluidSpec(fin_added_mass=True), shape)
+    mass = term.local_mass()
     for current in ((0.0, 0.0), (0.7, -0.3)):
-        hydro = Hydrodynamics(FluidSpec.dry(added_mass=True, current=current), shape)
+        hydro = Hydrodynamics(FluidSpec.dry(added_mass=True, fin_added_mass=True, current=current), shape)
         for _ in range(50):
             seg = random_state(rng, 6, 8)
             c_local = np.einsum("sji,j->si", seg.rotation, np.array(current))
@@ -71,13 +100,13 @@ def test_coriolis_does_no_work() -> None:
             nu_r = seg.twist - np.concatenate([c_local, np.zeros((6, 1))], 1)
             work = np.einsum("si,si->s", nu_r, wrench)
             assert np.any(wrench)
-            assert np.all(np.abs(work) <= 1e-12 * np.einsum("si,si->s", mass, nu_r**2))
+            assert np.all(np.abs(work) <= 1e-12 * np.einsum("si,sij,sj->s", nu_r, mass, nu_r))
 
 
 def test_mass_matrix_symmetric_psd() -> None:
     """sum J^T M_A J is symmetric to rounding and has no eigenvalue below -1e-12 * its largest."""
     rng = np.random.default_rng(12)
-    hydro = Hydrodynamics(FluidSpec(), make_shape(5))
+    hydro = Hydrodynamics(FluidSpec(fin_added_mass=True), make_shape(5))
     for _ in range(20):
         mass = hydro.evaluate(random_state(rng, 5, 9), 0.0).mass_matrix
         np.testing.assert_allclose(mass, mass.T, rtol=0, atol=1e-15 * np.abs(mass).max())
@@ -86,18 +115,20 @@ def test_mass_matrix_symmetric_psd() -> None:
 
 
 def test_single_free_body_is_kirchhoff_closed_form() -> None:
-    """J = identity, Jdot = 0: mass_matrix = diag(0, m22, m66) and force = -C_A(nu) nu =
-    (m22 v r, -m11 u r, -(m22 - m11) u v) with m11 = 0 (Fossen 2011, eq. 6.43 planar), to 1e-12.
+    """J = identity, Jdot = 0: mass_matrix = M_A (the segment's diag(0, m22, m66) plus the fin
+    moved by the parallel-axis offset) and force = -C_A(nu) nu = (r p_y, -r p_x, -(u p_y - v p_x))
+    with p = M_A nu, p_x = 0 (Fossen 2011, eq. 6.43 planar), to 1e-12.
     A nonzero drift enters as -M_A drift."""
     hydro = Hydrodynamics(ADDED_MASS_ONLY, SHAPE_1)
     u, v, r = 0.4, -0.25, 1.3
     result = hydro.evaluate(single_body(SHAPE_1, 0.3, [u, v, r]), 0.0)
-    np.testing.assert_allclose(result.mass_matrix, np.diag([0.0, M22, M66]), rtol=1e-14, atol=1e-15)
-    np.testing.assert_allclose(result.force, [M22 * v * r, 0.0, -M22 * u * v], rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(result.mass_matrix, MASS_1, rtol=1e-14, atol=1e-15)
+    p_y = MASS_1[1, 1] * v + MASS_1[1, 2] * r  # fluid lateral momentum, fin included
+    np.testing.assert_allclose(result.force, [p_y * r, 0.0, -p_y * u], rtol=1e-12, atol=1e-14)
     drift = np.array([0.2, -0.7, 3.0])
     with_drift = hydro.evaluate(single_body(SHAPE_1, 0.3, [u, v, r], drift), 0.0)
     np.testing.assert_allclose(
-        with_drift.force, [M22 * v * r, -M22 * -0.7, -M22 * u * v - M66 * 3.0], rtol=1e-12, atol=1e-14
+        with_drift.force, np.array([p_y * r, 0.0, -p_y * u]) - MASS_1 @ drift, rtol=1e-12, atol=1e-14
     )
 
 
@@ -134,8 +165,8 @@ def test_current_matches_fluid_impulse(current: tuple[float, float]) -> None:
     moment about the frame's origin -dL/dt with L = H + X' x P, X' the centre in that frame.
     Prescribed accelerating, spinning body; the library's full wrench -M_A nudot + bias (nudot
     exact) must match the central-difference impulse rate (h = 1e-5, tolerance 1e-7 N)."""
-    hydro = Hydrodynamics(FluidSpec.dry(added_mass=True, current=current), SHAPE_1)
-    mass = np.diag([0.0, M22, M66])
+    hydro = Hydrodynamics(FluidSpec.dry(added_mass=True, fin_added_mass=True, current=current), SHAPE_1)
+    mass = MASS_1  # the fin's m26 coupling included
     c = np.array(current)
     x0, vel0, acc = np.array([0.1, -0.2]), np.array([0.5, 0.3]), np.array([-0.4, 0.9])
     th0, om0, alpha = 0.4, 1.7, -2.5
@@ -186,3 +217,13 @@ def test_added_mass_energy_balance_in_still_water() -> None:
     power = v @ (-result.mass_matrix @ a + result.force)
     h = 1e-6
     assert power == pytest.approx(-(kinetic(h) - kinetic(-h)) / (2 * h), abs=1e-7)
+
+
+def test_fin_strip_is_a_switch() -> None:
+    """FluidSpec.fin_added_mass off (the default for now): the last segment's M_A is the plain
+    strip (no fin, no m26 coupling); on: m22 grows by exactly m_f."""
+    off = StripAddedMass(FluidSpec(), SHAPE_1)
+    on = StripAddedMass(FluidSpec(fin_added_mass=True), SHAPE_1)
+    assert off.fin_mass == 0.0 and off.local_mass()[0, 1, 2] == 0.0
+    assert on.local_mass()[0, 1, 1] - off.local_mass()[0, 1, 1] == pytest.approx(on.fin_mass, rel=1e-14)
+    assert on.local_mass()[0, 1, 2] == pytest.approx(on.fin_mass * on.fin_offset, rel=1e-14)

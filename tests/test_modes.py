@@ -50,6 +50,27 @@ def test_one_module_closed_form():
         assert dry == pytest.approx(np.sqrt(k / (i_body + i_fin)) / (2 * np.pi), rel=1e-12)
 
 
+def test_fin_added_mass_lowers_clamped_mode_by_closed_form():
+    """N = 1, head clamped, drive held, FluidSpec(fin_added_mass=True): the fin strip adds
+    m_f (c^2/12 + (L + c/2)^2) about the module joint (m_f = C_a rho pi s^2 c / 4), so the mode
+    falls from sqrt(K / I_0) to sqrt(K / (I_0 + that)); the ratio of the two model frequencies
+    matches the closed form to 1e-12 relative, and the drop is not small (> 5 %)."""
+    spec = default_fish(n_modules=1, root="clamped")
+    masses, inertias = spec.body_mass_properties()
+    length, fin = spec.segment_lengths[-1], spec.fin
+    strip = FluidSpec().added_mass_coefficient * FluidSpec().density * np.pi / 4
+    depth = spec.body_depths[-1]
+    i_0 = (inertias[-1] + masses[-1] * (length / 2) ** 2 + fin.mass * (fin.chord**2 / 12 + (length + fin.chord / 2) ** 2)
+           + strip * depth**2 * length * (length**2 / 12 + (length / 2) ** 2))
+    i_fin = strip * fin.span**2 * fin.chord * (fin.chord**2 / 12 + (length + fin.chord / 2) ** 2)
+    expected = np.sqrt(i_0 / (i_0 + i_fin))
+    for f in (10.0, 55.0):
+        with_fin = wet_modes(spec, f, head="clamped", drive="held", fluid=FluidSpec(fin_added_mass=True)).frequencies[0]
+        without = wet_modes(spec, f, head="clamped", drive="held", fluid=FluidSpec()).frequencies[0]
+        assert with_fin / without == pytest.approx(expected, rel=1e-12)
+        assert with_fin / without < 0.95
+
+
 @pytest.mark.parametrize(
     "head,drive,n_rigid", [("clamped", "held", 0), ("clamped", "free", 1), ("free", "held", 3), ("free", "free", 4)]
 )

@@ -125,3 +125,16 @@ def test_detuning_and_compare_validation(tmp_path, schedule, extra, match):
     import re
 
     assert re.search(match, str(e.value)), str(e.value)
+
+
+def test_fluid_fin_added_mass_key(tmp_path):
+    """fluid.fin_added_mass reaches the FluidSpec (default False, as FluidSpec's)."""
+    from fishsim.scenario import load_scenario
+
+    base = ('name = "f"\n[fluid]\n{line}\n[drive]\nkind = "angle"\namplitude_deg = 10.0\nfrequency_hz = 2.0\n'
+            '[schedule]\nkind = "constant"\nforce_n = 50.0\n')
+    f = tmp_path / "f.toml"
+    f.write_text(base.format(line="fin_added_mass = true"))
+    assert load_scenario(f).fluid.spec().fin_added_mass is True
+    f.write_text(base.format(line=""))
+    assert load_scenario(f).fluid.spec().fin_added_mass is False

@@ -55,8 +55,9 @@ class HydroTerm(Protocol):
 
     name: str
 
-    def mass_diagonal(self) -> NDArray[np.float64] | None:
-        """(S, 3) diagonal of each segment's local added-mass matrix, or None (no added mass)."""
+    def local_mass(self) -> NDArray[np.float64] | None:
+        """(S, 3, 3) each segment's symmetric local added-mass matrix about its centre, or None
+        (no added mass)."""
         ...
 
     def evaluate(self, flow: RelativeFlow) -> TermOutput:

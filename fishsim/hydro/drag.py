@@ -58,7 +58,7 @@ class MorisonDrag:
         # tangential force per (|u| u), integrated over the length, kg/m
         self._tangential = -0.5 * fluid.density * fluid.skin_friction_coefficient * shape.wetted_perimeter * shape.length
 
-    def mass_diagonal(self) -> None:
+    def local_mass(self) -> None:
         """Drag has no added mass."""
         return None
 

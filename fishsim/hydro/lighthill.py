@@ -75,7 +75,7 @@ class LighthillTail:
         self.virtual_mass = fluid.lighthill_beta * fluid.density * np.pi * shape.fin_span**2 / 4.0
         """m(L) = beta rho pi s^2 / 4, kg/m."""
 
-    def mass_diagonal(self) -> None:
+    def local_mass(self) -> None:
         """The trailing-edge flux adds no mass (the distributed part is the strip added mass)."""
         return None
 

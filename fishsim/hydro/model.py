@@ -42,8 +42,8 @@ class Hydrodynamics:
         )
         current = fluid.current_vector
         self._current = current if np.any(current != 0.0) else None
-        diagonals = [d for term in self.terms if (d := term.mass_diagonal()) is not None]
-        self._mass_flat: NDArray[np.float64] | None = np.sum(diagonals, axis=0).ravel() if diagonals else None
+        masses = [m for term in self.terms if (m := term.local_mass()) is not None]
+        self._local_mass: NDArray[np.float64] | None = np.sum(masses, axis=0) if masses else None
 
     @property
     def n_segments(self) -> int:
@@ -64,10 +64,10 @@ class Hydrodynamics:
         n_seg = self.shape.n_segments
         nv = seg.check(n_seg) if check else seg.jacobian.shape[2]
         jac_flat = seg.jacobian.reshape(3 * n_seg, nv)
-        if self._mass_flat is None:
+        if self._local_mass is None:
             mass_matrix = np.zeros((nv, nv))
-        else:
-            mass_matrix = jac_flat.T @ (self._mass_flat[:, None] * jac_flat)
+        else:  # sum_j J_j^T M_A,j J_j as one product over the stacked (3 S, nv) Jacobians
+            mass_matrix = jac_flat.T @ np.matmul(self._local_mass, seg.jacobian).reshape(3 * n_seg, nv)
         terms: dict[str, NDArray[np.float64]] = {}
         tail_world = None
         wrench = None

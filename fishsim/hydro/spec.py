@@ -159,6 +159,13 @@ class FluidSpec:
       speed u > 0); see ``fishsim.hydro.lighthill`` for the u <= 0 case. The term never adds energy.
 
     Switches ``added_mass``, ``drag``, ``lighthill`` turn each term on or off.
+    ``fin_added_mass`` (default False for now) adds the caudal fin's own strip added mass
+    (span s over its chord, ``fishsim.hydro.added_mass``) to the last segment. It matters: for
+    the default fish the fin's 0.49 kg exceeds the last segment's 0.28 kg and sits at the largest
+    lever arm, lowering the first wet mode by ~14 % (head free, drive held: 1.72-2.57 Hz becomes
+    1.48-2.21 Hz over 10-100 N). It is off by default only because the shipped scenarios, the
+    measured speed-optimal detuning (0.90; ~0.955 with the fin) and the tests' measured numbers
+    were calibrated without it; turning it on by default with re-calibrated scenarios is next.
 
     Raises:
         FluidSpecError: non-positive or non-finite density, a current that is not two finite
@@ -175,6 +182,7 @@ class FluidSpec:
     skin_friction_coefficient: float = 0.02
     gauss_points: int = 5
     lighthill: bool = True
+    fin_added_mass: bool = False
     lighthill_beta: float = 1.0
 
     def __post_init__(self) -> None:
@@ -189,7 +197,7 @@ class FluidSpec:
         if current.shape != (2,) or not np.all(np.isfinite(current)):
             raise FluidSpecError(f"current must be two finite numbers (m/s, world x and y), got {self.current!r}")
         object.__setattr__(self, "current", (float(current[0]), float(current[1])))
-        for name in ("added_mass", "drag", "lighthill"):
+        for name in ("added_mass", "drag", "lighthill", "fin_added_mass"):
             if not isinstance(getattr(self, name), (bool, np.bool_)):
                 raise FluidSpecError(f"{name} is a switch and must be True or False, got {getattr(self, name)!r}")
             object.__setattr__(self, name, bool(getattr(self, name)))
@@ -253,9 +261,10 @@ class SegmentShape:
             elliptic cross-section used by the skin friction.
         fin_span: height s of the caudal fin's trailing edge, m (> 0): Lighthill's
             m(L) = beta rho pi s^2 / 4.
-        fin_chord: chord of the caudal fin, m (> 0). The trailing edge (where the Lighthill force
-            acts) comes in through ``SegmentState.tail_*``; the fin's chord is carried for the
-            body model and for plots and does not enter the present terms.
+        fin_chord: chord c of the caudal fin, m (> 0), directly behind the last segment: with
+            ``fin_span`` it sets the fin's strip added mass (in the last segment's M_A, see
+            ``fishsim.hydro.added_mass``). The trailing edge (where the Lighthill force acts)
+            comes in through ``SegmentState.tail_*``.
 
     Raises:
         SegmentShapeError: arrays that are not 1-D of one common length S >= 1, or non-positive

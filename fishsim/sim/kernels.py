@@ -22,7 +22,7 @@ revolute-z with unrotated placements (``build_model``'s fish; :class:`PlanarChai
   M = sum_b J_b^T diag(m_b, m_b, I_b) J_b and nle = sum_b m_b J_lin,b^T cddot_b|vdot=0 (planar
   Newton-Euler: no gyroscopic term, and the fish model has zero gravity).
 * The fluid terms of :mod:`fishsim.hydro` with their constants taken from the term objects
-  (strip added mass with Munk/Coriolis and the current terms, Morison drag on the Gauss
+  (strip added mass of the segments and the caudal fin, with Munk/Coriolis and the current terms, Morison drag on the Gauss
   points, Lighthill's trailing-edge force with the u+ rule), the RAPRPM torques with the lean
   law-of-cosines form of ``ModuleStack.torque_and_leg_force`` (plus stiffness and spring
   energy for recording), and the drive (exact constraint or a torque on the drive row).
@@ -276,16 +276,19 @@ def fish_physics(x, forces, drive, layout, joint_int, joint_float, frame_joint, 
                 a0 = kin_drift[sgm, 0] - r * cl_y
                 a1 = kin_drift[sgm, 1] + r * cl_x
                 a2 = kin_drift[sgm, 2]
-                lateral = hydro_seg[sgm, 3] * w
-                fx += -(hydro_seg[sgm, 0] * a0) + lateral * r
-                fy += -(hydro_seg[sgm, 1] * a1)
-                mz += -(hydro_seg[sgm, 2] * a2) - lateral * u
+                m11, m22, m66, m26 = hydro_seg[sgm, 0], hydro_seg[sgm, 1], hydro_seg[sgm, 2], hydro_seg[sgm, 3]
+                p_x = m11 * u  # fluid momentum p = M_A nu_r (m26: the fin on the last segment)
+                p_y = m22 * w + m26 * r
+                fx += -(m11 * a0) + r * p_y
+                fy += -(m22 * a1 + m26 * a2) - r * p_x
+                mz += -(m26 * a1 + m66 * a2) - (u * p_y - w * p_x)
                 for i in range(nv):
                     j0, j1, j2 = kin_jac[sgm, 0, i], kin_jac[sgm, 1, i], kin_jac[sgm, 2, i]
                     for k in range(nv):
-                        added[i, k] += (hydro_seg[sgm, 0] * j0 * kin_jac[sgm, 0, k]
-                                        + hydro_seg[sgm, 1] * j1 * kin_jac[sgm, 1, k]
-                                        + hydro_seg[sgm, 2] * j2 * kin_jac[sgm, 2, k])
+                        added[i, k] += (m11 * j0 * kin_jac[sgm, 0, k]
+                                        + m22 * j1 * kin_jac[sgm, 1, k]
+                                        + m66 * j2 * kin_jac[sgm, 2, k]
+                                        + m26 * (j1 * kin_jac[sgm, 2, k] + j2 * kin_jac[sgm, 1, k]))
             if layout[_DRAG] != 0:
                 s0 = 0.0
                 s1 = 0.0
@@ -635,8 +638,11 @@ class FishKernel:
         if hydro is not None:
             for term in hydro.terms:
                 if isinstance(term, StripAddedMass):
-                    self.hydro_seg[:, 0:3] = term.mass_diagonal()
-                    self.hydro_seg[:, 3] = term._lateral
+                    local = term.local_mass()
+                    self.hydro_seg[:, 0:3] = np.diagonal(local, axis1=1, axis2=2)
+                    if np.any(local[:, 0, 1:] != 0.0):
+                        raise ValueError("the compiled kernel implements added mass with m12 = m16 = 0 only")
+                    self.hydro_seg[:, 3] = local[:, 1, 2]  # m26 = m62: nonzero where the fin is
                 elif isinstance(term, MorisonDrag):
                     self.hydro_seg[:, 4:6] = term._normal_factors
                     self.hydro_seg[:, 6] = term._tangential
