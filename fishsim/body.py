@@ -511,9 +511,10 @@ def default_fish(n_modules: int = 4, root: RootKind = "free", scale: float = 0.5
 
     At the default scale 1/2 and N = 4 (0.83 m nose to tail, 3.6 kg), a linear estimate of the
     first wet mode (strip-theory added mass rho pi d^2/4 per length normal to each body, see
-    tests/test_body.py) moves over the force range 10-100 N from 1.7 to 2.6 Hz with the head
-    free and the drive joint held (the free-swimming, angle-driven case), and from 0.48 to
-    0.71 Hz with the head clamped: inside the 0.3-3 Hz target.
+    tests/test_body.py) moves over the force range 10-100 N from 1.48 to 2.21 Hz with the head
+    free and the drive joint held (the free-swimming, angle-driven case), and from 0.39 to
+    0.58 Hz with the head clamped (still water, the caudal fin's added mass included): inside
+    the 0.3-3 Hz target.
 
     Args:
         n_modules: N >= 1.

@@ -112,7 +112,7 @@ class FluidSection(_Section):
     skin_friction_coefficient: NonNegativeFloat = 0.02
     lighthill: bool = True
     lighthill_beta: NonNegativeFloat = 1.0
-    fin_added_mass: bool = False
+    fin_added_mass: bool = True
 
     def spec(self):
         """The :class:`fishsim.hydro.FluidSpec`."""

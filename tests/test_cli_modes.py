@@ -31,7 +31,7 @@ def test_json_equals_library(capsys):
 def test_scenario_fish_and_errors(capsys):
     """A scenario's fish is used; a force outside the range and a module scenario are one-line errors."""
     assert main(["modes", str(ROOT / "scenarios" / "resonance_sweep.toml")]) == 0
-    assert "first-mode band 1.725-2.574 Hz" in capsys.readouterr().out
+    assert "first-mode band 1.482-2.212 Hz" in capsys.readouterr().out
     for argv, match in ((["modes", "--force", "500"], "500 N is outside the fish's actuator range [10, 100] N"),
                         (["modes", str(ROOT / "scenarios" / "paper_module.toml")], "kind = 'module' has no fish")):
         assert main(argv) != 0

@@ -89,7 +89,7 @@ def test_plan_prints_and_writes_the_matched_forces(tmp_path: Path, capsys) -> No
     checked to 1e-9 N through the CSV text)."""
     f = tmp_path / "plan.toml"
     f.write_text('[drive]\namplitude_deg = 17.2\nprofile_times_s = [0, 10, 20]\n'
-                 'profile_frequencies_hz = [1.8, 2.1, 2.4]\n[schedule]\nkind = "matched"\n')
+                 'profile_frequencies_hz = [1.6, 1.9, 2.2]\n[schedule]\nkind = "matched"\n')
     out = tmp_path / "plan.csv"
     assert main(["plan", str(f), "--csv", str(out)]) == 0
     assert "module_4_force_n" in capsys.readouterr().out
@@ -147,5 +147,5 @@ def test_matched_outside_band_fails_before_any_output(tmp_path: Path, capsys) ->
     out = tmp_path / "out"
     assert main(["run", str(f), "--out", str(out)]) == 1
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "outside the tunable band [1.72" in err[0]
+    assert len(err) == 1 and "outside the tunable band [1.48" in err[0]
     assert not out.exists()

@@ -191,30 +191,31 @@ def test_preload_loss_terminates_with_a_reason(fish_model) -> None:
 def test_matched_force_beats_fixed_mid_band_force(fish_model) -> None:
     """Over seeded 8 s episodes with random piecewise-constant drive frequencies in the band
     (env seeds 0-3, identical profiles for both policies), MatchedForce (default detuning
-    0.925) beats FixedForce (the force matched to the band centre, 50.6 N) on every episode
-    and by 0.6 on average (half the measured mean, for platform-level changes of the
-    physics). Measured with detuning 0.925: paired margins +2.08, +1.62, +0.77, +0.44 (mean
-    +1.23, returns ~33-38); with the exact match (detuning 1): +1.93, +1.43, +0.42, +0.06
-    (mean +0.96). On held-out seeds 4-11: mean +0.94 (sd 0.71) tuned, +0.59 (sd 0.79) exact."""
+    0.985) beats FixedForce (the force matched to the band centre, 50.6 N) on every episode
+    and by 1.0 on average (about half the measured mean, for platform-level changes of the
+    physics). Measured with detuning 0.985 (the fin's added mass on): paired margins +3.17,
+    +2.63, +1.86, +0.96 (mean +2.15, FixedForce returns ~30-34); with the exact match
+    (detuning 1): +3.18, +2.66, +1.77, +0.94 (mean +2.13). On held-out seeds 4-11: mean +2.43
+    (sd 0.77) at 0.985; at 1.0 seed 11 loses 23.7 (mean -1.04)."""
     env = StiffnessSchedulingEnv(fish_model, episode_duration=8.0)
     matched, fixed = MatchedForce(env), FixedForce(env)
-    assert matched.detuning == 0.925
+    assert matched.detuning == 0.985
     assert fixed.force == pytest.approx(50.55, abs=0.05)
     margins = [run_episode(env, matched, s).episode_return - run_episode(env, fixed, s).episode_return
                for s in range(4)]
-    assert min(margins) > 0.0 and np.mean(margins) > 0.6, margins
+    assert min(margins) > 0.0 and np.mean(margins) > 1.0, margins
 
 
 def test_matched_force_plan_and_floor(fish_model) -> None:
     """MatchedForce commands the modal match at the observed frequency / detuning (the first wet
-    mode then sits at 2.3 / r Hz to 1e-6 Hz, the float32 action's resolution), for r = 1 and
-    the default 0.925, and never less than its preload floor (12.9 N at 0.15 rad)."""
+    mode then sits at 2.0 / r Hz to 1e-6 Hz, the float32 action's resolution), for r = 1 and
+    the default 0.985, and never less than its preload floor (12.9 N at 0.15 rad)."""
     env = StiffnessSchedulingEnv(fish_model)
     policy = MatchedForce(env)
     assert policy.force_floor == pytest.approx(12.868, abs=1e-3)
-    for r in (1.0, 0.925):
-        force = env.action_to_force(MatchedForce(env, detuning=r).action_for(2.3))
-        assert env.modal_analysis.first_frequency(np.repeat(force[:, None], 2, axis=1)) == pytest.approx(2.3 / r, abs=1e-6)
+    for r in (1.0, 0.985):
+        force = env.action_to_force(MatchedForce(env, detuning=r).action_for(2.0))
+        assert env.modal_analysis.first_frequency(np.repeat(force[:, None], 2, axis=1)) == pytest.approx(2.0 / r, abs=1e-6)
     with pytest.raises(ValueError, match="detuning must be a finite number > 0"):
         MatchedForce(env, detuning=0.0)
     low = env.action_to_force(policy.action_for(0.9 * env.tunable_band.low))  # target clamped to the band's low end

@@ -220,9 +220,10 @@ def test_added_mass_energy_balance_in_still_water() -> None:
 
 
 def test_fin_strip_is_a_switch() -> None:
-    """FluidSpec.fin_added_mass off (the default for now): the last segment's M_A is the plain
-    strip (no fin, no m26 coupling); on: m22 grows by exactly m_f."""
-    off = StripAddedMass(FluidSpec(), SHAPE_1)
+    """FluidSpec.fin_added_mass off: the last segment's M_A is the plain strip (no fin, no m26
+    coupling); on (the default): m22 grows by exactly m_f."""
+    off = StripAddedMass(FluidSpec(fin_added_mass=False), SHAPE_1)
+    assert FluidSpec().fin_added_mass is True
     on = StripAddedMass(FluidSpec(fin_added_mass=True), SHAPE_1)
     assert off.fin_mass == 0.0 and off.local_mass()[0, 1, 2] == 0.0
     assert on.local_mass()[0, 1, 1] - off.local_mass()[0, 1, 1] == pytest.approx(on.fin_mass, rel=1e-14)

@@ -25,8 +25,9 @@ def fish():
 def test_one_module_closed_form():
     """N = 1, head clamped, drive held: omega = sqrt(K / I_wet) with I_wet by hand (1e-12 rel).
 
-    I_wet about the module joint = segment 1 (I_c + m (L/2)^2), fin (thin plate I_c + m d^2) and
-    the segment's strip added mass m_a (L^2/12 + (L/2)^2), m_a = C_a rho pi d^2 L / 4.
+    I_wet about the module joint = segment 1 (I_c + m (L/2)^2), fin (thin plate I_c + m d^2),
+    the segment's strip added mass m_a (L^2/12 + (L/2)^2), m_a = C_a rho pi d^2 L / 4, and the
+    fin's strip added mass (on by default) m_f (c^2/12 + (L + c/2)^2), m_f = C_a rho pi s^2 c / 4.
     """
     spec = default_fish(n_modules=1, root="clamped")
     masses, inertias = spec.body_mass_properties()
@@ -38,6 +39,8 @@ def test_one_module_closed_form():
     fluid = FluidSpec()
     m_a = fluid.added_mass_coefficient * fluid.density * np.pi * depth**2 / 4 * length
     i_added = m_a * (length**2 / 12 + (length / 2) ** 2)
+    m_f = fluid.added_mass_coefficient * fluid.density * np.pi * fin.span**2 / 4 * fin.chord
+    i_added += m_f * (fin.chord**2 / 12 + (length + fin.chord / 2) ** 2)
     g = spec.modules[0].geometry
     for f in (10.0, 55.0, 100.0):
         k = g.stiffness(0.0, f).total
@@ -51,7 +54,8 @@ def test_one_module_closed_form():
 
 
 def test_fin_added_mass_lowers_clamped_mode_by_closed_form():
-    """N = 1, head clamped, drive held, FluidSpec(fin_added_mass=True): the fin strip adds
+    """N = 1, head clamped, drive held, FluidSpec() (fin_added_mass on by default) against
+    FluidSpec(fin_added_mass=False): the fin strip adds
     m_f (c^2/12 + (L + c/2)^2) about the module joint (m_f = C_a rho pi s^2 c / 4), so the mode
     falls from sqrt(K / I_0) to sqrt(K / (I_0 + that)); the ratio of the two model frequencies
     matches the closed form to 1e-12 relative, and the drop is not small (> 5 %)."""
@@ -65,8 +69,8 @@ def test_fin_added_mass_lowers_clamped_mode_by_closed_form():
     i_fin = strip * fin.span**2 * fin.chord * (fin.chord**2 / 12 + (length + fin.chord / 2) ** 2)
     expected = np.sqrt(i_0 / (i_0 + i_fin))
     for f in (10.0, 55.0):
-        with_fin = wet_modes(spec, f, head="clamped", drive="held", fluid=FluidSpec(fin_added_mass=True)).frequencies[0]
-        without = wet_modes(spec, f, head="clamped", drive="held", fluid=FluidSpec()).frequencies[0]
+        with_fin = wet_modes(spec, f, head="clamped", drive="held", fluid=FluidSpec()).frequencies[0]
+        without = wet_modes(spec, f, head="clamped", drive="held", fluid=FluidSpec(fin_added_mass=False)).frequencies[0]
         assert with_fin / without == pytest.approx(expected, rel=1e-12)
         assert with_fin / without < 0.95
 
@@ -149,7 +153,7 @@ def test_equal_stiffness_differs_from_uniform_for_mixed_geometry():
 
 def test_out_of_band_error_names_band(fish):
     band = tunable_band(fish)
-    with pytest.raises(FrequencyOutOfBandError, match=r"outside the tunable band \[0\.47\d*, 0\.71\d*\] Hz") as e:
+    with pytest.raises(FrequencyOutOfBandError, match=r"outside the tunable band \[0\.39\d*, 0\.58\d*\] Hz") as e:
         match_forces(fish, band.high * 1.2)
     assert e.value.band == band
     with pytest.raises(FrequencyOutOfBandError, match="internal force 10-100 N, head clamped"):

@@ -5,7 +5,8 @@ hydrodynamics, stepped-sine sweep. The response is the largest module-angle ampl
 last three drive periods. The sweep does not start from the modal prediction: a coarse grid
 over 1.2-3.6 Hz (0.2 Hz steps) finds the peak, a fine grid (0.05 Hz) around it and a parabola
 through the three highest log-amplitudes locate it. The linear first mode (head clamped, drive
-free) must lie within 5 % of that peak (issue 3); measured agreement is better than 0.1 %.
+free) must lie within 5 % of that peak (issue 3); measured: peak 1.5764 vs modal 1.5784 Hz at
+10 N (-0.13 %), 2.3545 vs 2.3557 Hz at 100 N (-0.05 %), the fin's added mass on.
 """
 
 import numpy as np

@@ -1,12 +1,12 @@
 """The resonance ridge: the speed-optimal internal force follows the first wet mode.
 
 A shortened resonance_sweep (free head, exact angle drive 0.3 rad, 3 frequencies x 6 forces,
-5 s runs at dt = 4 ms) is run once for the module. Measured on this grid (the numbers in the
-assertions' docstrings): best forces 34.2 / 58.6 / 83.8 N at 1.8 / 2.0 / 2.2 Hz, i.e. the
-drive at 0.905 / 0.900 / 0.901 of the linear first wet mode at the best force; the exact
-(r = 1) match is 16.6 / 35.3 / 56.0 N, 18-28 N softer. Slope dF*/df = 123.9 N/Hz against
-98.6 N/Hz for the exact match and 122 N/Hz for the r = 0.9 curve; K_opt ∝ f^n with n = 2.05.
-"""
+5 s runs at dt = 4 ms, the fin's added mass on) is run once for the module. Measured on this
+grid (the numbers in the assertions' docstrings): best forces 30.2 / 55.0 / 83.3 N at 1.6 / 1.8 /
+2.0 Hz, i.e. the drive at 0.956 / 0.956 / 0.954 of the linear first wet mode at the best force;
+the exact (r = 1) match is 22.1 / 44.8 / 70.1 N, 8-13 N softer. Slope dF*/df = 132.7 N/Hz
+against 120.1 N/Hz for the exact match and 131.7 N/Hz for the r = 0.955 curve; K_opt ∝ f^n with
+n = 2.01."""
 
 from __future__ import annotations
 
@@ -22,19 +22,20 @@ from fishsim.modes import ModalAnalysis
 from fishsim.plots_experiments import grid_from_rows
 from fishsim.scenario import parse_scenario
 
-FREQS = [1.8, 2.0, 2.2]
+FREQS = [1.6, 1.8, 2.0]
 FORCES = [10.0, 28.0, 46.0, 64.0, 82.0, 100.0]
-DETUNING = 0.9  # the drive over the first wet mode at the speed optimum (measured 0.900-0.905)
+DETUNING = 0.955  # the drive over the first wet mode at the speed optimum (measured 0.954-0.956)
 
 
 def ridge_failures(result: RidgeResult, detuning: float = DETUNING) -> list[str]:
     """What disagrees between a measured ridge and the detuned modal curve (empty: agrees).
 
-    Tolerances: every frequency's best force is interior and within 6 N of the r = 0.9 match
-    (measured <= 1.2 N; the force grid spacing is 18 N, and the parabola's vertex error on it
-    is a few N); the detuning within 0.03 of 0.9 (measured 0.900-0.905); the ridge slope within
-    15 % of the r = 0.9 curve's (measured 1.5 %) and at least 10 % above the exact match's
-    (measured +26 %: the ridge is not the undamped curve shifted); n within 0.3 of 2."""
+    Tolerances: every frequency's best force is interior and within 6 N of the r = 0.955 match
+    (measured <= 0.3 N; the force grid spacing is 18 N, and the parabola's vertex error on it
+    is a few N); the detuning within 0.03 of 0.955 (measured 0.954-0.956); the ridge slope within
+    15 % of the r = 0.955 curve's (measured 0.8 %) and at least 10 % above the exact match's
+    (measured +10.5 %: the ridge is not the undamped curve shifted); n within 0.3 of 2
+    (measured 2.01)."""
     problems = []
     pts = result.points
     if not all(p.interior for p in pts):
@@ -81,11 +82,17 @@ def test_best_force_follows_the_detuned_first_mode_curve(ridge) -> None:
 
 
 def test_ridge_is_stiffer_than_the_exact_match_and_rises_with_frequency(ridge) -> None:
-    """The best force exceeds the exact (r = 1) match at every frequency (measured by 18-28 N:
-    fluid damping moves the speed optimum to a stiffer body) and rises with frequency."""
+    """The best force exceeds the exact (r = 1) match at every frequency (measured by 8.1 / 10.2
+    / 13.1 N: fluid damping moves the speed optimum to a stiffer body) and sits far closer to the
+    detuned (r = 0.955) curve than to the exact one (measured 0.15-0.26 N against 8-13 N; the
+    test asks for at most a quarter of the gap, the parabola's vertex error being a few N), and
+    it rises with frequency by > 15 N per 0.2 Hz (measured 24.8, 28.3 N), which fails when the
+    stiffness has no effect on the optimum (see the negative control below)."""
     best = np.array([p.best_force_n for p in ridge.points])
     exact = np.array([p.modal_match_force_n for p in ridge.points])
-    assert np.all(best - exact > 10.0)
+    detuned = np.array([p.detuned_match_force_n for p in ridge.points])
+    assert np.all(best > exact)
+    assert np.all(np.abs(best - detuned) < 0.25 * (best - exact))
     assert np.all(np.diff(best) > 15.0)
 
 

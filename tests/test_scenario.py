@@ -17,9 +17,9 @@ GOOD = {"drive": {"kind": "angle", "amplitude_deg": 17.2, "frequency_hz": 2.1}, 
 
 
 def test_resonance_sweep_scenario_covers_the_tunable_band() -> None:
-    """5 x 5 grid: 1.8-2.5 Hz inside the free/held band (1.72-2.57 Hz), 10-100 N the force range."""
+    """5 x 5 grid: 1.55-2.2 Hz inside the free/held band (1.48-2.21 Hz), 10-100 N the force range."""
     s = load_scenario(SCENARIOS / "resonance_sweep.toml")
-    assert s.frequencies_hz == pytest.approx([1.8, 1.975, 2.15, 2.325, 2.5])
+    assert s.frequencies_hz == pytest.approx([1.55, 1.7125, 1.875, 2.0375, 2.2])
     assert s.forces_n == pytest.approx([10.0, 32.5, 55.0, 77.5, 100.0])
     assert len(plan_runs(s)) == 25
     assert s.drive.amplitude == pytest.approx(math.radians(17.2))
@@ -49,7 +49,7 @@ def test_amplitude_without_unit_and_wrong_types_are_rejected() -> None:
 
 def test_matched_schedule_outside_the_band_names_the_band() -> None:
     s = parse_scenario({"drive": {"amplitude_deg": 10, "frequency_hz": 4.0}, "schedule": {"kind": "matched"}})
-    with pytest.raises(ScenarioError, match=r"outside the tunable band \[1\.72.*, 2\.57.*\] Hz"):
+    with pytest.raises(ScenarioError, match=r"outside the tunable band \[1\.48.*, 2\.21.*\] Hz"):
         plan_runs(s)
 
 
@@ -128,7 +128,7 @@ def test_detuning_and_compare_validation(tmp_path, schedule, extra, match):
 
 
 def test_fluid_fin_added_mass_key(tmp_path):
-    """fluid.fin_added_mass reaches the FluidSpec (default False, as FluidSpec's)."""
+    """fluid.fin_added_mass reaches the FluidSpec (default True, as FluidSpec's)."""
     from fishsim.scenario import load_scenario
 
     base = ('name = "f"\n[fluid]\n{line}\n[drive]\nkind = "angle"\namplitude_deg = 10.0\nfrequency_hz = 2.0\n'
@@ -136,5 +136,7 @@ def test_fluid_fin_added_mass_key(tmp_path):
     f = tmp_path / "f.toml"
     f.write_text(base.format(line="fin_added_mass = true"))
     assert load_scenario(f).fluid.spec().fin_added_mass is True
-    f.write_text(base.format(line=""))
+    f.write_text(base.format(line="fin_added_mass = false"))
     assert load_scenario(f).fluid.spec().fin_added_mass is False
+    f.write_text(base.format(line=""))
+    assert load_scenario(f).fluid.spec().fin_added_mass is True

@@ -27,9 +27,9 @@ SHIPPED = sorted(p.name for p in SCENARIOS.glob("*.toml"))
 # Per scenario: the keys replaced to make a CI-sized run (section -> key -> value).
 SHORTER: dict[str, dict[str, dict[str, Any]]] = {
     "resonance_sweep.toml": {"run": {"duration_s": 3.0},
-                             "sweep": {"frequencies_hz": [1.9, 2.3], "forces_n": [20.0, 55.0, 90.0]}},
+                             "sweep": {"frequencies_hz": [1.7, 2.1], "forces_n": [20.0, 55.0, 90.0]}},
     "tethered_thrust.toml": {"run": {"duration_s": 3.0},
-                             "sweep": {"frequencies_hz": [1.0, 2.0, 3.0], "forces_n": [55.0]}},
+                             "sweep": {"frequencies_hz": [1.2, 1.8, 2.4], "forces_n": [55.0]}},
     # 5 s steps (shipped: 6 s) and the four fixed forces around the best fixed one
     "matched_vs_fixed.toml": {"run": {"duration_s": 15.0},
                               "drive": {"profile_times_s": [0.0, 5.0, 10.0]},
@@ -90,7 +90,7 @@ def test_resonance_sweep_runs_and_writes_the_ridge(tmp_path: Path) -> None:
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     assert len(rows) == 6 and all(r["status"] == "ok" for r in rows)
     ridge = json.loads((out / "ridge.json").read_text())
-    assert [p["frequency_hz"] for p in ridge["points"]] == [1.9, 2.3]
+    assert [p["frequency_hz"] for p in ridge["points"]] == [1.7, 2.1]
     assert all(p["modal_match_force_n"] > 0 for p in ridge["points"])
     assert "exponent_n" in ridge and ridge["published_exponent_n"] == 2.0
     for name in ("speed_heatmap.png", "cost_of_transport_heatmap.png", "resonance_curves.png",
@@ -99,9 +99,10 @@ def test_resonance_sweep_runs_and_writes_the_ridge(tmp_path: Path) -> None:
 
 
 def test_tethered_thrust_runs_and_thrust_rises_with_frequency(tmp_path: Path) -> None:
-    """Clamped head in a 0.3 m/s stream, exact angle drive of fixed amplitude: the mean thrust
-    rises with frequency over 1-3 Hz (the swept range lies far above the clamped first mode,
-    0.48-0.71 Hz, so no resonance peak appears inside it; see the scenario's comment)."""
+    """Clamped head in a 0.3 m/s stream, exact angle drive of fixed amplitude: at 55 N the mean
+    thrust rises with frequency over 1.2-2.4 Hz (measured 0.94, 1.65, 5.99 N in the shipped 6 s
+    runs; the range lies far above the clamped first mode, 0.39-0.58 Hz, see the scenario's
+    comment)."""
     out = tmp_path / "out"
     _run(shorten("tethered_thrust.toml", tmp_path), out)
     rows = sorted(csv.DictReader((out / "metrics.csv").open()), key=lambda r: float(r["frequency_hz"]))
@@ -136,15 +137,16 @@ def test_module_scenario_errors_name_the_key(tmp_path: Path, capsys) -> None:
 
 
 def test_matched_schedule_beats_the_best_fixed_force(tmp_path: Path) -> None:
-    """Shortened matched_vs_fixed (steps 1.8 / 2.05 / 2.3 Hz of 5 s, detuning 0.9, fixed
+    """Shortened matched_vs_fixed (steps 1.6 / 1.85 / 2.1 Hz of 5 s, detuning 0.955, fixed
     35/50/65/80 N): the band-mean speed of the matched schedule beats the best fixed force.
-    Measured with the shipped 6 s steps: +3.8 % (0.5576 vs 0.5371 m/s, best fixed 65 N); the
-    test asserts > +2 % (the runs are deterministic; the margin moves only with the window
-    the transient detection picks and with the step length). Figures and table are written."""
+    Measured with the shipped 6 s steps: +10.3 % (0.5652 vs 0.5127 m/s, best fixed 50 N); with
+    these 5 s steps +10.6 % (0.5596 vs 0.5059 m/s); the test asserts > +5 % (the runs are
+    deterministic; the margin moves only with the window the transient detection picks and with
+    the step length). Figures and table are written."""
     out = tmp_path / "out"
     _run(shorten("matched_vs_fixed.toml", tmp_path), out)
     summary = json.loads((out / "matched_vs_fixed.json").read_text())
-    assert summary["speed_margin"] > 0.02
+    assert summary["speed_margin"] > 0.05
     assert summary["matched_mean_speed_m_s"] > summary["best_fixed_mean_speed_m_s"]
     table = list(csv.DictReader((out / "matched_vs_fixed.csv").open()))
     assert len(table) == 4 and table[-1]["step"] == "band mean"

@@ -13,9 +13,9 @@ from fishsim.sim import Simulator
 def test_default_fish_swims_forward_near_its_first_mode() -> None:
     """Default N = 4 fish, free head, still water with every term on, 55 N on every leg, exact
     angle drive 0.3 sin(2 pi 2.1 t) (2.1 Hz: the linear first wet mode with the drive held is
-    1.7-2.6 Hz over the force range, see fishsim.body.default_fish), from rest, RK4 dt = 2 ms,
-    8 s. It swims forward: the mean forward (head-frame) speed over 6-8 s exceeds 0.2 m/s
-    (seen: 0.58 m/s, 0.7 body lengths/s) and the 4-6 s and 6-8 s means agree within 15 %
+    1.48-2.21 Hz over the force range, 1.88 Hz at 55 N, see fishsim.body.default_fish), from
+    rest, RK4 dt = 2 ms, 8 s. It swims forward: the mean forward (head-frame) speed over 6-8 s
+    exceeds 0.2 m/s (seen: 0.57 m/s, 0.7 body lengths/s; 0.59 m/s at the 1.88 Hz mode) and the 4-6 s and 6-8 s means agree within 15 %
     (a periodic mean speed is reached)."""
     fm = build_model(default_fish(4, "free"))
     tr = Simulator(fm, fluid=FluidSpec(), drive=AngleDrive(0.3, 2.1), forces=55.0, dt=2e-3).run(8.0, record_every=5)
@@ -24,12 +24,12 @@ def test_default_fish_swims_forward_near_its_first_mode() -> None:
     middle = u[(tr.t > 4.0) & (tr.t <= 6.0)].mean()
     assert late > 0.2
     assert abs(late - middle) < 0.15 * late
-    assert np.ptp(tr.joint_angle[tr.t > 6.0, -1]) > 0.02  # the tail module really bends (seen 0.086 rad)
+    assert np.ptp(tr.joint_angle[tr.t > 6.0, -1]) > 0.02  # the tail module really bends (seen 0.103 rad)
 
 
 def test_default_fish_swims_forward_off_resonance() -> None:
     """Below its first mode (1.0 Hz) the default fish still swims forward from rest, at St in the
-    biological 0.2-0.4 range (seen: 0.13 m/s, St 0.27). Regression for the trailing-edge model:
+    biological 0.2-0.4 range (seen: 0.12 m/s, St 0.24). Regression for the trailing-edge model:
     switching Lighthill's whole tail force off when the tail's tangential flow reverses trapped
     this fish swimming backwards (-0.11 m/s); see fishsim.hydro.lighthill."""
     fm = build_model(default_fish(4, "free"))

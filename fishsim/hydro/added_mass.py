@@ -7,8 +7,8 @@ strip, so no translation-rotation coupling), the segment's local 3x3 added-mass 
 
     M_A = diag(m11, m22, m66),   m11 = 0,   m22 = m_a = C_a rho pi d^2 L / 4,   m66 = m_a L^2 / 12.
 
-With ``FluidSpec.fin_added_mass`` (off by default for now, see there), the caudal fin (span s,
-chord c) is a strip of the same kind, of length c and depth s,
+With ``FluidSpec.fin_added_mass`` (on by default, see there), the caudal fin (span s, chord c)
+is a strip of the same kind, of length c and depth s,
 m_f = C_a rho pi s^2 c / 4, rigidly fixed behind the last segment with its centre at the offset
 e = -(L_N/2 + c/2) along the last segment's local x from that segment's centre. The lateral
 velocity there is v + r e, so the fin's kinetic energy 1/2 m_f (v + r e)^2 + 1/2 m_f c^2/12 r^2

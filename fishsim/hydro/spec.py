@@ -159,13 +159,12 @@ class FluidSpec:
       speed u > 0); see ``fishsim.hydro.lighthill`` for the u <= 0 case. The term never adds energy.
 
     Switches ``added_mass``, ``drag``, ``lighthill`` turn each term on or off.
-    ``fin_added_mass`` (default False for now) adds the caudal fin's own strip added mass
-    (span s over its chord, ``fishsim.hydro.added_mass``) to the last segment. It matters: for
-    the default fish the fin's 0.49 kg exceeds the last segment's 0.28 kg and sits at the largest
-    lever arm, lowering the first wet mode by ~14 % (head free, drive held: 1.72-2.57 Hz becomes
-    1.48-2.21 Hz over 10-100 N). It is off by default only because the shipped scenarios, the
-    measured speed-optimal detuning (0.90; ~0.955 with the fin) and the tests' measured numbers
-    were calibrated without it; turning it on by default with re-calibrated scenarios is next.
+    ``fin_added_mass`` (default True) adds the caudal fin's own strip added mass (span s over
+    its chord, ``fishsim.hydro.added_mass``) to the last segment. It matters: for the default
+    fish the fin's 0.49 kg exceeds the last segment's 0.28 kg and sits at the largest lever arm,
+    lowering the first wet mode by ~14 % (head free, drive held: 1.72-2.57 Hz without it,
+    1.48-2.21 Hz with it, over 10-100 N). Switch it off only to reproduce results calibrated
+    without the fin's inertia (fishsim before the fin strip).
 
     Raises:
         FluidSpecError: non-positive or non-finite density, a current that is not two finite
@@ -182,7 +181,7 @@ class FluidSpec:
     skin_friction_coefficient: float = 0.02
     gauss_points: int = 5
     lighthill: bool = True
-    fin_added_mass: bool = False
+    fin_added_mass: bool = True
     lighthill_beta: float = 1.0
 
     def __post_init__(self) -> None:
