@@ -264,7 +264,7 @@ def test_cli_record_then_replay_prints_how_to_open(tmp_path: Path, capsys, monke
     data = viz.read_recording(out)
     assert len(data["/series/joint_angle"]["sim_time"]) == 11
     assert "Modal frequencies" in data["/meta/modes"]["static"]["TextDocument:text"][0][0]
-    assert "angle drive 0.3 sin(2 pi 2.1 t)" in data["/meta/scenario"]["static"]["TextDocument:text"][0][0]
+    assert "angle drive 0.3 sin(2 pi 1.9 t)" in data["/meta/scenario"]["static"]["TextDocument:text"][0][0]
     monkeypatch.setattr(viz, "find_viewer", lambda: None)
     assert main(["replay", str(out)]) == 0
     printed = capsys.readouterr().out

@@ -34,8 +34,8 @@ def _positive(ctx: click.Context, param: click.Parameter, value):
 @app.command("record")
 @click.argument("out", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--duration", type=float, default=3.0, show_default=True, callback=_positive, help="Simulated time, s.")
-@click.option("--frequency", type=float, default=2.1, show_default=True, callback=_positive,
-              help="Drive frequency, Hz (2.1 Hz: near the default fish's first wet mode).")
+@click.option("--frequency", type=float, default=1.9, show_default=True, callback=_positive,
+              help="Drive frequency, Hz (1.9 Hz: at the default fish's first wet mode at 55 N, 1.88 Hz).")
 @click.option("--amplitude", type=float, default=0.3, show_default=True, callback=_positive, help="Drive angle amplitude, rad.")
 @click.option("--force", type=float, default=55.0, show_default=True, callback=_positive,
               help="Internal force on every leg, N.")
