@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-from collections.abc import Sequence
 from typing import Any
 
 import gymnasium as gym

@@ -27,7 +27,6 @@ int (f_t v_t + f_n v_n) dxi = nu_r . w is never positive.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
 from fishsim.hydro.base import RelativeFlow, TermOutput
 from fishsim.hydro.spec import FluidSpec, SegmentShape

@@ -30,7 +30,6 @@ Equations of motion (shared interface):
 
 from __future__ import annotations
 
-import math
 import os
 from typing import Any, Literal, NamedTuple
 

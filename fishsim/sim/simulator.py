@@ -206,7 +206,7 @@ class Simulator:
         switches = [s for s in (dyn.drive.profile.breakpoints if dyn.drive is not None else ()) if 0.0 < s < t_end]
         first_loss = np.full((dyn.n_modules, 2), np.nan)
         recorder = TrajectoryRecorder(stream_to, chunk_size)
-        step, nq, f = self._step, dyn.nq, dyn.derivative
+        f = dyn.derivative
 
         self.check_state(0.0, x)
         t = 0.0
