@@ -162,9 +162,23 @@ class Simulator:
             fused = self._fused_rk4
             x_fused = None if fused is None else fused(t, x, dt, k1)
             x = step(f, t, x, dt, nq, k1=k1) if x_fused is None else x_fused
-        dyn.apply_constraints(t_next, x)
+        return self._finish_step(t_next, x)
+
+    def _finish_step(self, t_next: float, x: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Re-impose the prescribed parts of the state at t_next and check it (end of every step)."""
+        self.dynamics.apply_constraints(t_next, x)
         self.check_state(t_next, x)
         return x
+
+    def _observe(self, t: float, x: NDArray[np.float64], first_loss: NDArray[np.float64],
+                 leg_force: NDArray[np.float64] | None, record: bool, recorder: TrajectoryRecorder,
+                 progress: ProgressCallback | None, t_end: float) -> None:
+        """Before a step from (t, x): the preload check, then the record and progress call if due."""
+        self._check_preload(t, first_loss, leg_force)
+        if record:
+            recorder.append(self.record(t, x))
+            if progress is not None:
+                progress(t, t_end)
 
     def run(self, duration: float, *, x0: ArrayLike | None = None, q0: ArrayLike | None = None,
             v0: ArrayLike | None = None, record_every: int = 1, progress: ProgressCallback | None = None,
@@ -220,28 +234,15 @@ class Simulator:
                 # the same checks, record and constraints as the general path below, in its order
                 x_next = fused(t, x, dt, None, leg_force)
                 if x_next is not None:
-                    self._check_preload(t, first_loss, leg_force)
-                    if k % record_every == 0:
-                        recorder.append(self.record(t, x))
-                        if progress is not None:
-                            progress(t, t_end)
-                    dyn.apply_constraints(t_next, x_next)
-                    self.check_state(t_next, x_next)
-                    x = x_next
+                    self._observe(t, x, first_loss, leg_force, k % record_every == 0, recorder, progress, t_end)
+                    x = self._finish_step(t_next, x_next)
                     t = t_next
                     continue
             k1 = f(t, x)
-            self._check_preload(t, first_loss)
-            if k % record_every == 0:
-                recorder.append(self.record(t, x))
-                if progress is not None:
-                    progress(t, t_end)
+            self._observe(t, x, first_loss, None, k % record_every == 0, recorder, progress, t_end)
             x = self.advance(t, x, t_next, switches, k1=k1)
             t = t_next
         f(t, x)
-        self._check_preload(t, first_loss)
-        recorder.append(self.record(t, x))
-        if progress is not None:
-            progress(t, t_end)
+        self._observe(t, x, first_loss, None, True, recorder, progress, t_end)
         return recorder.finish(dt=dt, record_every=int(record_every), integrator=self.integrator,
                                preload_first_loss=first_loss)
