@@ -2,18 +2,29 @@
 
 ``import envs`` registers:
 
-* ``fishsim/StiffnessScheduling-v0``: :class:`envs.stiffness_scheduling.StiffnessSchedulingEnv`,
-  command the modules' internal forces while the drive frequency changes.
+* ``fishsim/StiffnessScheduling-v0`` and ``-v1``: :class:`envs.stiffness_scheduling.StiffnessSchedulingEnv`,
+  command the modules' internal forces while the drive frequency changes (v1: the task where
+  matching the stiffness to the drive pays, see the class docstring's Version History).
+* ``fishsim/Steering-v0``: :class:`envs.steering.SteeringEnv`, follow a target heading with the
+  common and differential forces of each module's two legs.
 
 ``import fishsim`` registers the same ids (see :mod:`fishsim.registration`); Gymnasium imports
 ``envs`` when an environment is made.
-Scripted baselines are in :mod:`envs.baselines`, evaluation in :mod:`envs.evaluate`.
+Scripted baselines are in :mod:`envs.baselines` (and :mod:`envs.steering_baselines`),
+evaluation in :mod:`envs.evaluate`, training in :mod:`envs.training` (optional ``rl`` extra),
+trained policies as small files in :mod:`envs.policy_file`.
 """
 
 from __future__ import annotations
 
-from fishsim.registration import STIFFNESS_SCHEDULING_ID, register_envs
+from fishsim.registration import (
+    ENV_IDS,
+    STEERING_ID,
+    STIFFNESS_SCHEDULING_ID,
+    STIFFNESS_SCHEDULING_V1_ID,
+    register_envs,
+)
 
-__all__ = ["STIFFNESS_SCHEDULING_ID", "register_envs"]
+__all__ = ["STIFFNESS_SCHEDULING_ID", "STIFFNESS_SCHEDULING_V1_ID", "STEERING_ID", "ENV_IDS", "register_envs"]
 
 register_envs()

@@ -190,8 +190,11 @@ class RerunEpisodeLogger:
         """Records of the current episode so far."""
         return len(self._records)
 
-    def finish(self, modal_frequencies=None, metadata=None):
-        """Log the current episode (if it has >= 2 records) and clear it; returns the LoggedRecording or None."""
+    def finish(self, modal_frequencies=None, metadata=None, log_extra=None):
+        """Log the current episode (if it has >= 2 records) and clear it; returns the LoggedRecording or None.
+
+        ``log_extra(stream, time_offset)``, if given, logs the caller's own entities into the same
+        recording (``time_offset``: s added to the episode's times on a shared stream)."""
         from fishsim import viz
         from fishsim.sim.trajectory import TrajectoryRecorder
 
@@ -206,8 +209,10 @@ class RerunEpisodeLogger:
         trajectory = recorder.finish(dt=self.dt, record_every=self.record_every, integrator="rk4",
                                      preload_first_loss=self._first_loss.copy())
         target = self.stream if self.stream is not None else self.path(self.episode)
+        offset = self._time_offset if self.stream is not None else 0.0
+        extra = None if log_extra is None else (lambda rec: log_extra(rec, offset))
         self.last = viz.log_trajectory(trajectory, self.fish, target, rate_hz=None,
-                                       modal_frequencies=modal_frequencies, metadata=metadata)
+                                       modal_frequencies=modal_frequencies, metadata=metadata, log_extra=extra)
         if self.stream is not None:
             self._time_offset = float(trajectory.t[-1]) + self.dt
         self.episode += 1

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -33,7 +34,7 @@ from fishsim.modes import Band, ModalAnalysis
 from fishsim.schedule import ActuatorBank, LinearDriverSpec
 from fishsim.sim import FishDynamics, SimulationError, Simulator
 
-__all__ = ["StiffnessSchedulingEnv", "HeldCommand", "random_frequency_profile"]
+__all__ = ["StiffnessSchedulingEnv", "HeldCommand", "ControlPeriod", "random_frequency_profile"]
 
 # Bounds of the unbounded physical observations. They are far above what the default fish
 # reaches under any in-range action (tests/test_envs.py checks the raw observation stays inside
@@ -41,6 +42,24 @@ __all__ = ["StiffnessSchedulingEnv", "HeldCommand", "random_frequency_profile"]
 _MODULE_RATE_BOUND = 50.0  # rad/s
 _SURGE_SWAY_BOUND = 5.0  # m/s
 _YAW_RATE_BOUND = 50.0  # rad/s
+
+
+@dataclass(frozen=True)
+class ControlPeriod:
+    """Means over one control period's physics steps (0 when it had none) and how it ended.
+
+    ``forward_speed``: head surge velocity, m/s; ``drive_power``: positive drive power, W;
+    ``velocity``: head (x, y) velocity in the world frame, m/s; ``yaw``: the head's yaw at each
+    physics step averaged, (samples,) rad; ``reason`` / ``detail``: termination reason ("" if
+    none) and its message.
+    """
+
+    forward_speed: float
+    drive_power: float
+    velocity: tuple[float, float]
+    yaw: NDArray[np.float64]
+    reason: str
+    detail: str
 
 
 class HeldCommand:
@@ -208,6 +227,13 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
     * v0: initial version (free-swimming fish, exact angle drive, random piecewise-constant
       drive frequency, lagging rate-limited drivers); ``render_mode="rerun"`` (same dynamics, no
       version bump: recording does not change episodes).
+    * v1 (``fishsim/StiffnessScheduling-v1``, the same class with ``drive_amplitude=0.1`` and
+      ``episode_duration=20.0``): the task where matching the stiffness to the drive pays. On
+      v0 the modal plan barely beats the middle force (MatchedForce − FixedForce +2.02 ± 1.48 return,
+      +4.9 %, seeds 5000-7, 10 s); at 0.1 rad the drag is weaker against the body's elastic
+      and inertial forces, the resonance sharper, and over 20 s episodes the start-up matters
+      less: +8.31 ± 2.81 (+18.9 %, every seed positive). The reward, observation, action and
+      physics are v0's. (``python benchmarks/task_spread.py`` measures both; README.)
     """
 
     metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 10}
@@ -435,7 +461,7 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
             profile = random_frequency_profile(self.np_random, self.frequency_band, self.episode_duration,
                                                self.switch_interval)
         self._profile = profile
-        self._drive = AngleDrive(self.drive_amplitude, profile)
+        self._drive = self._make_drive(profile)
         force0 = self.action_to_force(self.initial_action)
         self._command.forces[:] = force0
         self._dynamics = FishDynamics(self.fish_model, fluid=self._hydro, drive=self._drive,
@@ -465,13 +491,47 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         if self._done:
             raise RuntimeError("the episode has ended (terminated or truncated); call reset() before step()")
         a = self._check_action(action)
+        force_command = self._apply_action(a)
+        period = self._simulate_control_period()
+        reason, detail = period.reason, period.detail
+        self._steps += 1
+        terminated = bool(reason)
+        truncated = (not terminated) and self._steps >= self.max_steps
+        self._done = terminated or truncated
+        if self._rerun is not None and self._done:
+            if np.all(np.isfinite(self._x)):
+                self._rerun.record(self._t, self._x)
+            self._log_episode()
+        reward, terms = self._reward(period)
+        info = self._info(reason, detail)
+        info.update(forward_speed=period.forward_speed, drive_power=period.drive_power, **terms,
+                    force_command=force_command)
+        return self._observation(), reward, terminated, truncated, info
+
+    def _make_drive(self, profile: FrequencyProfile) -> AngleDrive:
+        """The episode's head drive (an exact angle drive, no start-up ramp)."""
+        return AngleDrive(self.drive_amplitude, profile)
+
+    def _apply_action(self, a: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Set the held leg commands for a checked action; returns ``info["force_command"]`` (N)."""
         force = self.action_to_force(a)
         self._command.forces[:] = np.asarray(force)[:, None]
+        return np.asarray(force, dtype=float).copy()
+
+    def _reward(self, period: ControlPeriod) -> tuple[float, dict[str, float]]:
+        """The step's reward and its terms (``info`` keys)."""
+        reward_forward = self.forward_reward_weight * period.forward_speed
+        reward_power = -self.power_cost_weight * period.drive_power
+        return float(reward_forward + reward_power), {"reward_forward": reward_forward, "reward_power": reward_power}
+
+    def _simulate_control_period(self) -> ControlPeriod:
+        """Integrate one control period under the held command (advances the state and time)."""
         dyn = self._dynamics
         assert dyn is not None
         nq, nv = self._nq, self._nv
         dt = self.dt
-        speed_sum = power_sum = 0.0
+        speed_sum = power_sum = vx_sum = vy_sum = 0.0
+        yaws = np.empty(self.substeps)
         samples = 0
         reason = detail = ""
         x, t = self._x, self._t
@@ -493,6 +553,9 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
             yaw = x[self._root[2]]
             vx, vy = x[nq + self._root[0]], x[nq + self._root[1]]
             speed_sum += math.cos(yaw) * vx + math.sin(yaw) * vy
+            yaws[samples] = yaw
+            vx_sum += vx
+            vy_sum += vy
             power_sum += max(ev.drive_torque * ev.drive_rate, 0.0)
             samples += 1
             k1 = np.concatenate((x[nq:nq + nv], ev.vdot, ev.force_rate.ravel()))
@@ -505,22 +568,8 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
                     self._x, self._t = x, t
                 break
             self._x, self._t = x, t
-        self._steps += 1
-        terminated = bool(reason)
-        truncated = (not terminated) and self._steps >= self.max_steps
-        self._done = terminated or truncated
-        if rerun is not None and self._done:
-            if np.all(np.isfinite(self._x)):
-                rerun.record(self._t, self._x)
-            self._log_episode()
-        speed = speed_sum / samples if samples else 0.0
-        power = power_sum / samples if samples else 0.0
-        reward_forward = self.forward_reward_weight * speed
-        reward_power = -self.power_cost_weight * power
-        info = self._info(reason, detail)
-        info.update(forward_speed=speed, drive_power=power, reward_forward=reward_forward,
-                    reward_power=reward_power, force_command=np.asarray(force, dtype=float).copy())
-        return self._observation(), float(reward_forward + reward_power), terminated, truncated, info
+        n = max(samples, 1)
+        return ControlPeriod(speed_sum / n, power_sum / n, (vx_sum / n, vy_sum / n), yaws[:samples], reason, detail)
 
     # ------------------------------------------------------------------ observation and info
     def raw_observation(self) -> NDArray[np.float64]:
@@ -602,15 +651,20 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         assert self._rerun is not None
         if self._rerun.n_records and not self._done and self._x is not None and np.all(np.isfinite(self._x)):
             self._rerun.record(self._t, self._x)  # an unfinished episode ends at its current state
-        logged = self._rerun.finish(metadata={"env": self._episode_text()})
+        logged = self._rerun.finish(metadata={"env": self._episode_text()}, log_extra=self._rerun_extra())
         if logged is not None:
             self.last_recording = logged
+
+    def _rerun_extra(self):
+        """A callable(stream, time_offset) logging env-specific entities beside the episode, or None."""
+        return None
 
     def _episode_text(self) -> str:
         profile = self._profile
         rows = "" if profile is None else "\n".join(
             f"| {t:.4g} | {f:.4g} |" for t, f in zip(profile.times, profile.frequencies))
-        return (f"# fishsim/StiffnessScheduling-v0 episode\n\ncontrol period {self.control_period:g} s, dt {self.dt:g} s, "
+        env_id = self.spec.id if self.spec is not None else "fishsim/StiffnessScheduling-v0"
+        return (f"# {env_id} episode\n\ncontrol period {self.control_period:g} s, dt {self.dt:g} s, "
                 f"{self._steps} steps, drive amplitude {self.drive_amplitude:g} rad, reward weights: forward "
                 f"{self.forward_reward_weight:g} per m/s, power {self.power_cost_weight:g} per W; tunable band "
                 f"{self.tunable_band.low:.4g}-{self.tunable_band.high:.4g} Hz ({self.tunable_band.describe()}).\n\n"

@@ -30,8 +30,9 @@ from __future__ import annotations
 import math
 import os
 import pprint
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -496,6 +497,7 @@ def log_trajectory(
     fluid_arrows: bool = True,
     metadata: Mapping[str, str] | None = None,
     modal_frequencies: Sequence[float] | None = None,
+    log_extra: Callable[[Any], None] | None = None,
 ) -> LoggedRecording:
     """Write a run to a Rerun recording (see the module docstring for the entities).
 
@@ -511,6 +513,9 @@ def log_trajectory(
             ``/meta/<name>``; e.g. {"scenario": <resolved scenario>}. Names are letters,
             digits and ``_``.
         modal_frequencies: natural frequencies to list in ``/meta/modes``, Hz.
+        log_extra: called with the open ``rerun.RecordingStream`` after the run's entities and
+            before a file is finalised, to log the caller's own entities (e.g. an env's target
+            heading) into the same recording on the ``sim_time`` timeline.
 
     Returns:
         :class:`LoggedRecording` (which records were logged, the arrow scale).
@@ -621,6 +626,8 @@ def log_trajectory(
 
     rec.log("meta/run", rr.TextDocument(run_text + (f"Fluid force arrows: {force_scale:.4g} m per N.\n" if fluid_arrows else ""),
                                         media_type=rr.MediaType.MARKDOWN), static=True)
+    if log_extra is not None:
+        log_extra(rec)
     rec.flush()
     if path is not None:
         rec.disconnect()  # finalises the file (footer) so the .rrd is complete on return

@@ -1,4 +1,4 @@
-"""``fishsim evaluate``: seeded episodes of the stiffness-scheduling env per baseline policy.
+"""``fishsim evaluate``: seeded episodes of a fishsim env per baseline policy, and of a trained policy file.
 
 The Gymnasium environments live in the top-level package ``envs``; the library never imports
 it, so this command imports it only when it runs.
@@ -12,33 +12,64 @@ import math
 import click
 
 from fishsim.cli import app
+from fishsim.registration import ENV_IDS, STIFFNESS_SCHEDULING_ID
 
-_POLICIES = ("fixed", "random", "matched")
+_POLICIES = ("fixed", "random", "matched", "heading", "straight")
 
 
 @app.command("evaluate")
+@click.option("--env", "env_id", type=click.Choice(ENV_IDS), default=None,
+              help=f"Env id (default: the policy file's, else {STIFFNESS_SCHEDULING_ID}).")
+@click.option("--policy-file", type=click.Path(dir_okay=False), default=None,
+              help="A trained policy (.npz from fishsim train) to add as a row; runs on the env id stored in it.")
 @click.option("--episodes", type=click.IntRange(min=1), default=5, show_default=True, help="Episodes per policy.")
 @click.option("--seed", type=int, default=0, show_default=True, help="First env seed (episode k uses seed + k).")
-@click.option("--duration", type=float, default=10.0, show_default=True, help="Episode duration (s).")
+@click.option("--duration", type=float, default=None,
+              help="Episode duration (s); default: the env's (10 s for StiffnessScheduling-v0, 20 s for v1 and "
+                   "Steering-v0), or the policy file's.")
 @click.option("--policy", "policies", type=click.Choice(_POLICIES), multiple=True,
-              help="Policy to run (repeat the flag); default all three.")
-@click.option("--power-cost-weight", type=float, default=0.1, show_default=True,
-              help="Weight of the drive power in the reward (per W).")
-@click.option("--json", "as_json", is_flag=True, help="Print JSON (SI units) instead of the table.")
-def evaluate_command(episodes, seed, duration, policies, power_cost_weight, as_json):
-    """Mean return, forward speed (m/s) and drive power (W), with spread, of FixedForce,
-    RandomForce and MatchedForce on fishsim/StiffnessScheduling-v0."""
+              help="Baseline to run (repeat the flag); default all of the env's: fixed, random, matched for "
+                   "StiffnessScheduling; heading, straight for Steering.")
+@click.option("--power-cost-weight", type=float, default=None,
+              help="Weight of the drive power in the reward (per W); default: the env's (0.1) or the policy file's.")
+@click.option("--json", "as_json", is_flag=True, help="Print JSON (SI units; heading errors in degrees) instead of the table.")
+def evaluate_command(env_id, policy_file, episodes, seed, duration, policies, power_cost_weight, as_json):
+    """Mean return, forward speed (m/s) and drive power (W), with spread, of the env's baselines
+    (and of a trained policy) on the same seeded episodes; on Steering-v0 also the mean absolute
+    heading error (degrees)."""
     for name, value in (("--duration", duration), ("--power-cost-weight", power_cost_weight)):
+        if value is None:
+            continue
         if not math.isfinite(value) or value < 0 or (name == "--duration" and value == 0):
             raise click.BadParameter(f"{name} must be a finite number {'> 0' if name == '--duration' else '>= 0'}, "
                                      f"got {value}")
     try:
-        from envs.evaluate import evaluate, format_table, summaries_to_json
+        from envs.evaluate import default_baselines, evaluate, format_table, summaries_to_json
+        from envs.policy_file import load_policy
     except ImportError as exc:  # pragma: no cover - only when envs is not installed with fishsim
         raise click.ClickException(f"the envs package is not importable ({exc}); install fishsim with its envs") from None
-    summaries = evaluate(policies or _POLICIES, episodes, seed,
-                         {"episode_duration": duration, "power_cost_weight": power_cost_weight})
+    extra = []
+    env_kwargs: dict = {}
+    if policy_file is not None:
+        policy = load_policy(policy_file)
+        if env_id is not None and env_id != policy.env_id:
+            raise click.BadParameter(f"--env {env_id} differs from the env the policy file was trained on "
+                                     f"({policy.env_id}); leave --env out")
+        env_id = policy.env_id
+        env_kwargs = dict(policy.env_kwargs)
+        extra = [policy]
+    env_id = env_id or STIFFNESS_SCHEDULING_ID
+    allowed = default_baselines(env_id)
+    wrong = [p for p in policies if p not in allowed]
+    if wrong:
+        raise click.BadParameter(f"--policy {wrong[0]} is not a baseline of {env_id}; choose from {', '.join(allowed)}")
+    if duration is not None:
+        env_kwargs["episode_duration"] = duration
+    if power_cost_weight is not None:
+        env_kwargs["power_cost_weight"] = power_cost_weight
+    summaries = evaluate(policies or allowed, episodes, seed, env_kwargs, env_id=env_id, extra=extra)
     if as_json:
         click.echo(json.dumps(summaries_to_json(summaries), indent=2))
     else:
+        click.echo(f"{env_id}, env seeds {seed}..{seed + episodes - 1}")
         click.echo(format_table(summaries))
