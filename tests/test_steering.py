@@ -165,3 +165,28 @@ def test_targets_observation_and_info() -> None:
     obs, reward, _, _, info = env.step(action)
     assert {"heading", "target_heading", "speed_along_target", "force_differential_command"} <= set(info)
     assert reward == pytest.approx(info["speed_along_target"] - 0.1 * info["drive_power"])
+
+
+def test_rerun_recording_of_a_steering_episode_has_the_path_and_the_target_heading(tmp_path) -> None:
+    """render_mode="rerun": the .rrd holds the head path and, per step, an arrow at the head along
+    the target heading (unit direction (cos, sin) of info["target_heading"]) and the heading series."""
+    from fishsim.viz import read_recording
+
+    env = gym.make(ENV_ID, episode_duration=1.0, render_mode="rerun", rerun_path=str(tmp_path / "steer.rrd"))
+    obs, info = env.reset(seed=2, options={"target_headings": ([0.0, 0.5], [0.3, -0.4])})
+    policy = HeadingController(env)
+    targets = [info["target_heading"]]
+    while True:
+        obs, _, terminated, truncated, info = env.step(policy(obs))
+        targets.append(info["target_heading"])
+        if terminated or truncated:
+            break
+    env.close()
+    rec = read_recording(tmp_path / "steer.rrd")
+    assert "/fish/path/head" in rec and "/fish/target_heading" in rec and "/series/motion/heading" in rec
+    arrows = rec["/fish/target_heading"]
+    assert len(arrows["sim_time"]) == len(targets) == 11
+    vectors = np.array([row[0] for row in arrows["Arrows2D:vectors"]])
+    angles = np.arctan2(vectors[:, 1], vectors[:, 0])
+    assert np.allclose(angles, targets, atol=1e-6)
+    assert set(np.round(angles, 6)) == {0.3, -0.4}

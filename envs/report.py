@@ -1,0 +1,115 @@
+"""Figures about trained policies, from ``fishsim train`` folders and policy files.
+
+    python -m envs.report curve RUN_DIR --out PNG                      # learning curve (also of a stopped run)
+    python -m envs.report compare --out PNG RUN_DIR=LABEL [RUN_DIR=LABEL ...]   # ablation: held-out curves
+    python -m envs.report forces --policy-file FILE --out PNG [--episodes 4 --seed 5000]
+
+``forces`` runs the policy and MatchedForce on the same seeded episodes of the policy's env and
+draws each module's commanded internal force against the drive frequency, with the modal
+plan's curve: what the policy does differently from the plan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+import envs  # noqa: F401
+from envs.baselines import MatchedForce
+from envs.plots import compare_runs_figure, learning_curve_figure, policy_forces_figure, read_run
+from envs.policy_file import load_policy
+
+__all__ = ["record_commands", "main"]
+
+
+def record_commands(env_id: str, policy: Any, seeds: Sequence[int], env_kwargs: dict[str, Any] | None = None
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """(drive frequency (T,) Hz, commanded force (T, N) N) at every step of the seeded episodes.
+
+    ``policy`` is an object with ``reset(seed)`` and ``__call__(obs)``, or a callable taking the
+    env and returning one (a baseline class)."""
+    env = gym.make(env_id, **(env_kwargs or {}))
+    try:
+        if isinstance(policy, type):
+            policy = policy(env)
+        freq, force = [], []
+        for s in seeds:
+            obs, info = env.reset(seed=int(s))
+            policy.reset(int(s))
+            while True:
+                f = info["drive_frequency"]
+                obs, _, terminated, truncated, info = env.step(policy(obs))
+                freq.append(f)
+                force.append(info["force_command"])
+                if terminated or truncated:
+                    break
+        return np.array(freq), np.array(force)
+    finally:
+        env.close()
+
+
+def _save(fig, out: str) -> None:
+    directory = os.path.dirname(os.path.abspath(out))
+    os.makedirs(directory, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=".report.", suffix=".png", dir=directory)
+    os.close(fd)
+    fig.savefig(tmp, dpi=110)
+    os.chmod(tmp, 0o644)
+    os.replace(tmp, out)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m envs.report", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="what", required=True)
+    p_curve = sub.add_parser("curve", help="learning curve of one run folder")
+    p_curve.add_argument("run")
+    p_curve.add_argument("--out", required=True)
+    p_cmp = sub.add_parser("compare", help="held-out curves of several runs (RUN_DIR=LABEL)")
+    p_cmp.add_argument("runs", nargs="+")
+    p_cmp.add_argument("--out", required=True)
+    p_cmp.add_argument("--title", default="held-out return during training")
+    p_forces = sub.add_parser("forces", help="commanded forces against drive frequency")
+    p_forces.add_argument("--policy-file", required=True)
+    p_forces.add_argument("--out", required=True)
+    p_forces.add_argument("--episodes", type=int, default=4)
+    p_forces.add_argument("--seed", type=int, default=5000)
+    args = parser.parse_args(argv)
+    if args.what == "curve":
+        episodes, evals, baselines = read_run(args.run)
+        _save(learning_curve_figure(episodes, evals, baselines, title=f"{Path(args.run).name}"), args.out)
+    elif args.what == "compare":
+        curves, baselines = {}, {}
+        for item in args.runs:
+            run, _, label = item.partition("=")
+            _, evals, baselines = read_run(run)
+            curves[label or Path(run).name] = evals
+        _save(compare_runs_figure(curves, baselines, args.title), args.out)
+    else:
+        policy = load_policy(args.policy_file)
+        seeds = range(args.seed, args.seed + args.episodes)
+        records = {name: record_commands(policy.env_id, p, seeds, policy.env_kwargs)
+                   for name, p in ((policy.name, policy), ("MatchedForce", MatchedForce))}
+        env = gym.make(policy.env_id, **policy.env_kwargs)
+        try:
+            matched = MatchedForce(env)
+            base = env.unwrapped
+            grid = np.linspace(*base.frequency_band, 60)
+            plan = (grid, np.array([base.action_to_force(matched.action_for(f)) for f in grid]))
+            force_range = (base.force_min, base.force_max)
+        finally:
+            env.close()
+        _save(policy_forces_figure(records, plan, force_range,
+                                   title=f"{policy.name} on {policy.env_id}, seeds {seeds[0]}..{seeds[-1]}"), args.out)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
