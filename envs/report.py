@@ -3,6 +3,10 @@
     python -m envs.report curve RUN_DIR --out PNG                      # learning curve (also of a stopped run)
     python -m envs.report compare --out PNG RUN_DIR=LABEL [RUN_DIR=LABEL ...]   # ablation: held-out curves
     python -m envs.report forces --policy-file FILE --out PNG [--episodes 4 --seed 5000]
+    python -m envs.report margin --policy-file FILE [--episodes 16 --seed 5000]   # paired margins
+
+``margin`` runs the policy and its env's baselines on the same seeded episodes and prints the
+policy's return minus each baseline's, episode by episode: mean ± std and wins.
 
 ``forces`` runs the policy and MatchedForce on the same seeded episodes of the policy's env and
 draws each module's commanded internal force against the drive frequency, with the modal
@@ -80,7 +84,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     p_forces.add_argument("--out", required=True)
     p_forces.add_argument("--episodes", type=int, default=4)
     p_forces.add_argument("--seed", type=int, default=5000)
+    p_margin = sub.add_parser("margin", help="paired return margins of a policy over its env's baselines")
+    p_margin.add_argument("--policy-file", required=True)
+    p_margin.add_argument("--episodes", type=int, default=16)
+    p_margin.add_argument("--seed", type=int, default=5000)
     args = parser.parse_args(argv)
+    if args.what == "margin":
+        from envs.evaluate import default_baselines, evaluate
+
+        policy = load_policy(args.policy_file)
+        rows = evaluate(default_baselines(policy.env_id), args.episodes, args.seed, policy.env_kwargs,
+                        env_id=policy.env_id, extra=[policy])
+        mine = np.array([e.episode_return for e in rows[-1].episodes])
+        print(f"{policy.name} ({args.policy_file}) on {policy.env_id}, seeds {args.seed}..{args.seed + args.episodes - 1}: "
+              f"return {mine.mean():.3f} ± {mine.std(ddof=1):.3f}")
+        for row in rows[:-1]:
+            other = np.array([e.episode_return for e in row.episodes])
+            d = mine - other
+            print(f"  minus {row.policy:<18} {d.mean():+8.3f} ± {d.std(ddof=1):.3f} ({100 * d.mean() / other.mean():+.2f} %), "
+                  f"wins {int(np.sum(d > 0))}/{d.size}; {row.policy} {other.mean():.3f} ± {other.std(ddof=1):.3f}")
+        return 0
     if args.what == "curve":
         episodes, evals, baselines = read_run(args.run)
         _save(learning_curve_figure(episodes, evals, baselines, title=f"{Path(args.run).name}"), args.out)

@@ -190,3 +190,34 @@ def test_rerun_recording_of_a_steering_episode_has_the_path_and_the_target_headi
     angles = np.arctan2(vectors[:, 1], vectors[:, 0])
     assert np.allclose(angles, targets, atol=1e-6)
     assert set(np.round(angles, 6)) == {0.3, -0.4}
+
+
+def test_turning_response_is_antisymmetric_and_its_radius_is_speed_over_yaw_rate() -> None:
+    """fishsim.experiments.turning (the figure's data): ±10 N at 1.9 Hz turn counter-clockwise /
+    clockwise at rates equal within 2 %, radius = speed / |yaw rate| exactly, and the mean module
+    angle has the opposite sign of the differential."""
+    from fishsim.experiments.turning import turning_response
+
+    minus, plus = turning_response(1.9, (-10.0, 10.0), duration=8.0, settle=3.0)
+    assert plus.yaw_rate > 0.1 and minus.yaw_rate < -0.1
+    assert abs(plus.yaw_rate + minus.yaw_rate) < 0.02 * plus.yaw_rate
+    assert plus.radius == pytest.approx(plus.speed / plus.yaw_rate, rel=1e-12)
+    assert plus.mean_module_angle < 0 < minus.mean_module_angle
+    with pytest.raises(ValueError, match="force range"):
+        turning_response(1.9, (60.0,))
+
+
+def test_cli_evaluate_steering_json(capsys) -> None:
+    """``fishsim evaluate --env fishsim/Steering-v0 --json``: HeadingController and StraightMatched
+    rows with ``return_mean`` and ``heading_error_mean_deg``; a stiffness baseline is refused."""
+    import json
+
+    from fishsim.cli import main
+
+    assert main(["evaluate", "--env", ENV_ID, "--episodes", "1", "--duration", "0.5", "--json"]) == 0
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["policy"] for r in rows] == ["HeadingController", "StraightMatched"]
+    assert all(np.isfinite(r["return_mean"]) and 0 <= r["heading_error_mean_deg"] <= 180 for r in rows)
+    assert main(["evaluate", "--env", ENV_ID, "--policy", "fixed"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("fishsim: error:") and "heading, straight" in err and err.count("\n") == 1

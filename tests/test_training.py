@@ -129,8 +129,8 @@ def test_adapter_translates_same_step_autoreset_for_sb3() -> None:
 def test_training_smoke_is_reproducible_and_exports_the_actor(tmp_path) -> None:
     """A few hundred steps of ``fishsim train``'s code path (2 sync envs, 1 s episodes): every
     output is written, the network moved, a second run with the same seed gives the identical
-    policy file arrays, and the exported numpy actor equals SB3's deterministic action on the
-    same normalised observations (1e-5)."""
+    policy file arrays, the exported numpy actor equals SB3's deterministic action on the
+    same normalised observations (1e-5), and ``python -m envs.report`` draws from the outputs."""
     import torch
     from stable_baselines3 import PPO
 
@@ -158,6 +158,16 @@ def test_training_smoke_is_reproducible_and_exports_the_actor(tmp_path) -> None:
     with torch.no_grad():
         sb3_action, _ = model.predict(policy.normalise(obs).astype(np.float32), deterministic=True)
     assert np.allclose(policy(obs), np.clip(sb3_action, -1, 1), atol=1e-5)
+    # the report figures read the same folder and policy file
+    from envs import report
+
+    for argv in (["curve", str(out), "--out", str(tmp_path / "curve.png")],
+                 ["compare", f"{out}=a", f"{tmp_path / 'b'}=b", "--out", str(tmp_path / "cmp.png")],
+                 ["forces", "--policy-file", str(result.policy_path), "--episodes", "1", "--out",
+                  str(tmp_path / "forces.png")],
+                 ["margin", "--policy-file", str(result.policy_path), "--episodes", "2"]):
+        assert report.main(argv) == 0
+    assert all((tmp_path / f).stat().st_size > 10_000 for f in ("curve.png", "cmp.png", "forces.png"))
 
 
 @needs_rl
