@@ -169,7 +169,8 @@ class RerunEpisodeLogger:
         """Begin a new episode of ``dynamics`` (a :class:`fishsim.sim.FishDynamics`); drops unlogged records."""
         from fishsim.sim import Simulator
 
-        self._simulator = Simulator(dynamics=dynamics, dt=self.dt)
+        # only its record() is used; the env's constructor has already applied the time-step guard
+        self._simulator = Simulator(dynamics=dynamics, dt=self.dt, allow_large_dt=True)
         self._records = []
         self._first_loss = np.full((self.fish.spec.n_modules, 2), np.nan)
 

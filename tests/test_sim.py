@@ -11,7 +11,7 @@ import pytest
 
 from fishsim.body import FinSpec, ModuleSpec, SectionSpec, build_model, default_fish
 from fishsim.drive import AngleDrive, FrequencyProfile, TorqueDrive
-from fishsim.sim import FishDynamics, SimulationError, Simulator, load_trajectory
+from fishsim.sim import FishDynamics, SimulationError, Simulator, TimeStepError, load_trajectory
 from fishsim.sim.trajectory import SERIES, Trajectory
 
 
@@ -254,10 +254,13 @@ def test_frequency_profile_validation() -> None:
 
 # ---------------------------------------------------------------------- divergence and errors
 def test_huge_step_diverges_with_named_error(fish4) -> None:
-    """dt = 0.2 s is far beyond RK4's stability limit for the module modes: the run stops with a
-    SimulationError naming the time, a module and the angle."""
+    """dt = 0.2 s is far beyond RK4's stability limit for the module modes: the time-step guard
+    refuses it, and with the override the run stops with a SimulationError naming the time, a
+    module and the angle."""
+    with pytest.raises(TimeStepError, match="dt = 0.2 s"):
+        Simulator(fish4, forces=40.0, dt=0.2)
     with pytest.raises(SimulationError) as info:
-        Simulator(fish4, forces=40.0, dt=0.2).run(20.0, q0=_bent(fish4, [0.2, -0.1, 0.15, 0.1]))
+        Simulator(fish4, forces=40.0, dt=0.2, allow_large_dt=True).run(20.0, q0=_bent(fish4, [0.2, -0.1, 0.15, 0.1]))
     err = info.value
     assert err.module in (1, 2, 3, 4)
     assert "angle" in err.quantity

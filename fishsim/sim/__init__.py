@@ -4,6 +4,8 @@
   (``derivative(t, x) -> xdot``) so that a batched or compiled kernel can replace it.
 * :mod:`fishsim.sim.integrators`: fixed-step RK4 (default) and semi-implicit Euler.
 * :mod:`fishsim.sim.simulator`: :class:`Simulator`, the step loop with divergence checks.
+* :mod:`fishsim.sim.timestep`: the time-step guard (:func:`max_time_step`, :func:`check_time_step`)
+  from the fish's fastest mode and the integrator's accuracy region.
 * :mod:`fishsim.sim.trajectory`: :class:`Trajectory` and streaming to disk.
 """
 
@@ -11,6 +13,7 @@ from fishsim.sim.dynamics import ConstantCommand, Evaluation, FishDynamics
 from fishsim.sim.errors import SimulationError
 from fishsim.sim.integrators import INTEGRATORS, rk4_step, semi_implicit_euler_step
 from fishsim.sim.simulator import Simulator
+from fishsim.sim.timestep import TimeStepError, TimeStepLimit, check_time_step, max_time_step, time_step_limit
 from fishsim.sim.trajectory import SERIES, Trajectory, TrajectoryRecorder, load_trajectory
 
 __all__ = [
@@ -21,9 +24,14 @@ __all__ = [
     "SERIES",
     "SimulationError",
     "Simulator",
+    "TimeStepError",
+    "TimeStepLimit",
     "Trajectory",
     "TrajectoryRecorder",
+    "check_time_step",
     "load_trajectory",
+    "max_time_step",
     "rk4_step",
     "semi_implicit_euler_step",
+    "time_step_limit",
 ]

@@ -23,6 +23,7 @@ from fishsim.drive import Drive
 from fishsim.sim.dynamics import FishDynamics
 from fishsim.sim.errors import SimulationError
 from fishsim.sim.integrators import INTEGRATORS, IntegratorName
+from fishsim.sim.timestep import check_dynamics_time_step
 from fishsim.sim.trajectory import Trajectory, TrajectoryRecorder
 
 __all__ = ["Simulator", "ProgressCallback"]
@@ -37,24 +38,32 @@ class Simulator:
     Args:
         fish, fluid, drive, forces, actuators: as :class:`~fishsim.sim.dynamics.FishDynamics`
             (or pass ``dynamics=`` a ready one, or any object with the same interface).
-        dt: integrator step, s (> 0).
+        dt: integrator step, s (> 0), inside the integrator's accuracy region for this fish
+            (:func:`fishsim.sim.timestep.check_time_step`: from its fastest wet or dry mode).
         integrator: ``"rk4"`` (default) or ``"semi_implicit_euler"``.
+        allow_large_dt: run even with a dt the time-step guard refuses (results untrustworthy).
+
+    Raises:
+        fishsim.sim.timestep.TimeStepError: dt too large (names dt and the largest allowed).
     """
 
     def __init__(self, fish: FishSpec | FishModel | None = None, fluid: Any = None, drive: Drive | None = None,
                  forces: Any = None, actuators: Any = None, *, dt: float = 1e-3,
-                 integrator: IntegratorName = "rk4", dynamics: FishDynamics | None = None) -> None:
+                 integrator: IntegratorName = "rk4", dynamics: FishDynamics | None = None,
+                 allow_large_dt: bool = False) -> None:
         if dynamics is None:
             if fish is None:
                 raise ValueError("give a fish (FishSpec or FishModel) or a ready dynamics=")
             dynamics = FishDynamics(fish, fluid=fluid, drive=drive, forces=forces, actuators=actuators)
         self.dynamics = dynamics
-        if not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
+        if isinstance(dt, bool) or not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
         self.dt = float(dt)
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
         self.integrator = integrator
+        self.time_step_limit = check_dynamics_time_step(dynamics, self.dt, integrator, bool(allow_large_dt))
+        """The guard's :class:`~fishsim.sim.timestep.TimeStepLimit` (None for a foreign dynamics)."""
         self._step = INTEGRATORS[integrator]
         # the dynamics' own fused RK4 step (bitwise the same as rk4_step around its derivative;
         # it returns None where it does not apply), else None: the general path

@@ -1,0 +1,248 @@
+"""The time-step guard: the largest step that still gives trustworthy numbers for a fish.
+
+A fixed-step explicit integrator is only as good as its step is small against the fastest
+motion of the system. For the fish that is its fastest linear mode at the straight pose
+(:mod:`fishsim.modes`: wet modes with the fluid's added mass, dry modes without it), at the
+highest internal force the run can command (the stiffest body: every module's K grows with its
+leg force, so by Rayleigh's principle every frequency grows too).
+
+For an undamped mode of angular frequency omega, one step h multiplies the modal amplitude by
+the integrator's amplification factor R(i z), z = omega h, where the exact flow multiplies it
+by exp(i z). Two regions follow:
+
+* the stability region, |R(i z)| <= 1: RK4 up to z = 2 sqrt(2) = 2.83. Past it the run blows
+  up, but just inside and just past it the fast mode is badly wrong while the nonlinear drag
+  can hold it bounded: the default fish at 68.8 N swimming at 1.9 Hz (mean head-frame speed
+  over 4-6 s) gives 0.602 m/s at every dt up to 0.025 s, 1.97 m/s at dt = 0.028 s with no error,
+  and stops at 0.03 s; at 100 N the break comes between 0.022 and 0.025 s, where this mode
+  analysis puts the edge (23.7 ms, ``tests/test_timestep.py``);
+* the accuracy region, |R(i z) - exp(i z)| <= tolerance (default 1e-2 per step): RK4 up to
+  z = 1.035, semi-implicit Euler up to z = 0.62. :func:`max_time_step` returns the step at the
+  edge of this region for the fastest mode.
+
+A first-order actuator lag of time constant T is held to the same per-step error on the
+negative real axis, |R(-z) - exp(-z)| <= tolerance with z = h / T.
+
+Structural and fluid damping only move the eigenvalues to the left, where RK4 is more accurate
+and more stable, so the undamped modes give the conservative bound.
+
+The modal analysis costs about 10 ms per fish (0.4 s the very first time, when the kernel is
+compiled), so results are cached per (fish spec, added-mass settings, boundary condition,
+force).
+
+Units: s, rad/s, N.
+"""
+
+from __future__ import annotations
+
+import cmath
+import functools
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import scipy.optimize
+
+__all__ = [
+    "DEFAULT_TOLERANCE",
+    "TimeStepError",
+    "TimeStepLimit",
+    "accuracy_limit",
+    "time_step_limit",
+    "max_time_step",
+    "check_time_step",
+    "check_dynamics_time_step",
+]
+
+DEFAULT_TOLERANCE = 1e-2
+"""Per-step error of the fastest mode's amplification factor, |R(i z) - exp(i z)|."""
+
+_INTEGRATORS = ("rk4", "semi_implicit_euler")
+
+
+class TimeStepError(ValueError):
+    """A time step too large for trustworthy results; the message names dt and the largest allowed."""
+
+    def __init__(self, dt: float, limit: TimeStepLimit) -> None:
+        self.dt = float(dt)
+        self.limit = limit
+        super().__init__(
+            f"dt = {dt:.6g} s is too large for this fish: {limit.integrator} is accurate up to "
+            f"dt = {limit.max_dt:.4g} s here ({limit.reason}; unstable from {limit.stable_dt:.4g} s); "
+            "use a smaller step, or override at your own risk with allow_large_dt=True "
+            "(CLI: --allow-large-dt; scenario: run.allow_large_dt = true)"
+        )
+
+
+@dataclass(frozen=True)
+class TimeStepLimit:
+    """The largest trustworthy step and what sets it.
+
+    Attributes:
+        max_dt: largest step inside the accuracy region, s.
+        stable_dt: largest step inside the stability region (for reference), s.
+        integrator: "rk4" or "semi_implicit_euler".
+        fastest_mode_hz: frequency of the fastest linear mode, Hz.
+        reason: one line saying what binds (the mode, its force and boundary condition, or the
+            actuator lag).
+    """
+
+    max_dt: float
+    stable_dt: float
+    integrator: str
+    fastest_mode_hz: float
+    reason: str
+
+
+def _amplification(integrator: str, z: complex) -> complex:
+    """One step's factor R(z) on y' = lambda y, z = lambda h (semi-implicit Euler: an oscillator
+    eigenvalue of its 2x2 step matrix for z = i w h, (1 + z) on a first-order real decay)."""
+    if integrator == "rk4":
+        return 1 + z + z * z / 2 + z ** 3 / 6 + z ** 4 / 24
+    if z.real == 0.0:  # symplectic Euler on an oscillator: cos(theta) = 1 - w^2 h^2 / 2
+        w = z.imag
+        c = 1 - w * w / 2
+        return complex(c, math.sqrt(max(1 - c * c, 0.0)))
+    return 1 + z
+
+
+@functools.lru_cache(maxsize=16)
+def accuracy_limit(integrator: str = "rk4", tolerance: float = DEFAULT_TOLERANCE,
+                   axis: str = "imaginary") -> tuple[float, float]:
+    """(z_accuracy, z_stability) of an integrator along one axis of the complex plane.
+
+    ``axis="imaginary"``: z = omega h for an undamped oscillation; ``"real"``: z = h / T for a
+    first-order decay exp(-t / T). z_accuracy is the largest z with
+    |R(z) - exp(z)| <= tolerance on the whole of [0, z]; z_stability where |R| reaches 1.
+    """
+    if integrator not in _INTEGRATORS:
+        raise ValueError(f"integrator must be one of {_INTEGRATORS}, got {integrator!r}")
+    if not (isinstance(tolerance, float | int) and 0 < tolerance < 1):
+        raise ValueError(f"tolerance must be a number in (0, 1), got {tolerance!r}")
+    unit = 1j if axis == "imaginary" else -1.0
+
+    def error(z: float) -> float:
+        return abs(_amplification(integrator, unit * z) - cmath.exp(unit * z)) - tolerance
+
+    def excess(z: float) -> float:
+        return abs(_amplification(integrator, unit * z)) - 1.0
+
+    if integrator == "rk4":
+        stable = 2 * math.sqrt(2) if axis == "imaginary" else 2.785293563405282
+    else:
+        stable = 2.0
+    # the error grows monotonically from 0 up to the stability limit for both methods
+    z_acc = scipy.optimize.brentq(error, 1e-6, stable) if error(stable) > 0 else stable
+    if axis == "real" and integrator == "rk4":
+        stable = scipy.optimize.brentq(excess, 1.0, 3.0)
+    return float(z_acc), float(stable)
+
+
+@functools.lru_cache(maxsize=128)
+def _fastest_mode(fish: Any, fluid: Any, head: str, drive: str, force: float) -> float:
+    """Fastest linear mode (rad/s) of ``fish`` with ``force`` N on every leg (cached)."""
+    from fishsim.modes import ModalAnalysis
+
+    modes = ModalAnalysis(fish, head, drive, fluid).modes(force)
+    return float(2 * np.pi * modes.frequencies[-1])
+
+
+def _dry_fluid():
+    from fishsim.hydro import FluidSpec
+
+    return FluidSpec(added_mass=False, drag=False, lighthill=False)
+
+
+def time_step_limit(fish: Any, fluid: Any = None, *, drive: Any = None, force: float | None = None,
+                    actuators: Any = None, integrator: str = "rk4",
+                    tolerance: float = DEFAULT_TOLERANCE) -> TimeStepLimit:
+    """The largest trustworthy step for a fish and what sets it (see the module docstring).
+
+    Args:
+        fish: a :class:`fishsim.body.FishSpec` or :class:`fishsim.body.FishModel`; its ``root``
+            gives the head condition.
+        fluid: a ``FluidSpec`` (its added-mass settings give the wet modes), a ``Hydrodynamics``
+            or None (dry).
+        drive: the drive (an exact ``AngleDrive`` holds the drive joint; anything else leaves it
+            free, which is the faster of the two).
+        force: the highest internal force the run commands on any leg, N; None = the top of the
+            fish's ``force_range`` (what a schedule may reach).
+        actuators: an ``ActuatorBank`` whose lag must be resolved too, or None.
+        integrator: "rk4" or "semi_implicit_euler".
+        tolerance: per-step error allowed on the fastest mode's amplification factor.
+    """
+    from fishsim.body import FishModel, FishSpec
+    from fishsim.drive import AngleDrive
+    from fishsim.hydro import FluidSpec, Hydrodynamics
+
+    spec = fish.spec if isinstance(fish, FishModel) else fish
+    if not isinstance(spec, FishSpec):
+        raise TypeError(f"fish must be a FishSpec or FishModel, got {type(fish).__name__}")
+    if isinstance(fluid, Hydrodynamics):
+        fluid = fluid.fluid
+    if fluid is None or (isinstance(fluid, FluidSpec) and not fluid.added_mass):
+        fluid, medium = _dry_fluid(), "dry"
+    elif isinstance(fluid, FluidSpec):
+        medium = "wet"
+    else:
+        raise TypeError(f"fluid must be None, a FluidSpec or a Hydrodynamics, got {type(fluid).__name__}")
+    held = isinstance(drive, AngleDrive) and drive.is_constraint
+    head, condition = spec.root, ("held" if held else "free")
+    f_top = float(spec.force_range[1]) if force is None else float(force)
+    if not math.isfinite(f_top):
+        raise ValueError(f"force must be finite (N), got {force!r}")
+    omega = _fastest_mode(spec, fluid, head, condition, f_top)
+    z_acc, z_stab = accuracy_limit(integrator, float(tolerance))
+    max_dt, stable_dt = z_acc / omega, z_stab / omega
+    reason = (f"fastest {medium} mode {omega / (2 * np.pi):.4g} Hz at {f_top:.4g} N per leg, "
+              f"head {head}, drive {condition}")
+    if actuators is not None:
+        lag = float(np.min(actuators.time_constant))
+        r_acc, r_stab = accuracy_limit(integrator, float(tolerance), axis="real")
+        if r_acc * lag < max_dt:
+            max_dt, reason = r_acc * lag, f"actuator lag T = {lag:.4g} s"
+        stable_dt = min(stable_dt, r_stab * lag)
+    return TimeStepLimit(float(max_dt), float(stable_dt), integrator, omega / (2 * np.pi), reason)
+
+
+def max_time_step(fish: Any, fluid: Any = None, *, drive: Any = None, force: float | None = None,
+                  actuators: Any = None, integrator: str = "rk4",
+                  tolerance: float = DEFAULT_TOLERANCE) -> float:
+    """The largest trustworthy step, s (arguments as :func:`time_step_limit`)."""
+    return time_step_limit(fish, fluid, drive=drive, force=force, actuators=actuators,
+                           integrator=integrator, tolerance=tolerance).max_dt
+
+
+def check_time_step(dt: float, fish: Any, fluid: Any = None, *, drive: Any = None, force: float | None = None,
+                    actuators: Any = None, integrator: str = "rk4", allow_large_dt: bool = False,
+                    tolerance: float = DEFAULT_TOLERANCE) -> TimeStepLimit:
+    """Refuse a step outside the accuracy region (arguments as :func:`time_step_limit`).
+
+    Returns:
+        The :class:`TimeStepLimit` (also when ``allow_large_dt`` lets a large step through).
+
+    Raises:
+        TimeStepError: dt (s) > the largest trustworthy step and not ``allow_large_dt``; the
+            message names dt, the limit, what sets it and the override.
+    """
+    limit = time_step_limit(fish, fluid, drive=drive, force=force, actuators=actuators,
+                            integrator=integrator, tolerance=tolerance)
+    if dt > limit.max_dt and not allow_large_dt:
+        raise TimeStepError(dt, limit)
+    return limit
+
+
+def check_dynamics_time_step(dynamics: Any, dt: float, integrator: str = "rk4",
+                             allow_large_dt: bool = False) -> TimeStepLimit | None:
+    """:func:`check_time_step` for a ready ``FishDynamics`` (its fish, fluid, drive, command and
+    actuators); None for another dynamics object, which this guard knows nothing about."""
+    from fishsim.sim.dynamics import ConstantCommand, FishDynamics
+
+    if not isinstance(dynamics, FishDynamics):
+        return None
+    schedule = dynamics.schedule
+    # a constant command bounds the stiffness; anything else may reach the top of the range
+    force = float(np.max(schedule.forces)) if type(schedule) is ConstantCommand and dynamics.actuators is None else None
+    return check_time_step(dt, dynamics.spec, dynamics.hydro, drive=dynamics.drive, force=force,
+                           actuators=dynamics.actuators, integrator=integrator, allow_large_dt=allow_large_dt)
