@@ -5,7 +5,10 @@ the body's tunable band; the agent sets each module's internal force (its stiffn
 rewarded for forward speed minus drive power. Physics: :class:`fishsim.sim.FishDynamics` with
 RK4, actuator lag and rate limit from :class:`fishsim.schedule.ActuatorBank`.
 
-Vectorised: ``gymnasium.make_vec(..., vectorization_mode="sync" | "async")``. There is no native
+Vectorised: ``gymnasium.make_vec(ID, num_envs=n)`` uses fishsim's vector entry point
+(:mod:`envs.vector`: one worker process per env, a dead worker raises ``WorkerDiedError``
+naming its index and the others are stopped); ``vectorization_mode="sync"`` runs them in this
+process, ``"async"`` gives Gymnasium's plain ``AsyncVectorEnv``. There is no native
 batched vector env: 90-94 % of a step is the per-fish dynamics (Pinocchio kinematics,
 hydrodynamics, RAPRPM legs), which numpy cannot batch cheaply, so batching the rest would gain
 < 10 % over "sync"; "async" (one process per env) is what scales with cores. Run async envs with
@@ -31,7 +34,8 @@ from fishsim.drive import AngleDrive, FrequencyProfile
 from fishsim.hydro import FluidSpec, Hydrodynamics
 from fishsim.modes import Band, ModalAnalysis
 from fishsim.schedule import ActuatorBank, LinearDriverSpec
-from fishsim.sim import FishDynamics, SimulationError, Simulator
+from fishsim.schedule.base import holds_bool
+from fishsim.sim import FishDynamics, SimulationError, Simulator, check_time_step
 
 __all__ = ["StiffnessSchedulingEnv", "HeldCommand", "random_frequency_profile"]
 
@@ -185,6 +189,7 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
     | `render_mode`             | "rgb_array" / "rerun" / None | `None`  | top view image, or a Rerun recording of each episode |
     | `rerun_path`              | str / Path / rerun.RecordingStream / None | `None` | where ``"rerun"`` logs (below); None is ``<tempdir>/fishsim_stiffness_scheduling_{episode}.rrd`` |
     | `rerun_rate_hz`           | float                | `50.0`          | Rerun samples per simulated second (rounded to a whole number of `dt`) |
+    | `allow_large_dt`          | bool                 | `False`         | run with a `dt` the time-step guard refuses (`fishsim.sim.check_time_step`) |
 
     ``render_mode="rerun"``: the env records its own physics (every ``round(1 / (rerun_rate_hz dt))``-th
     RK4 step and the episode's last state, with :class:`fishsim.sim.Simulator`'s record) and logs the
@@ -233,11 +238,12 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         render_mode: str | None = None,
         rerun_path: Any = None,
         rerun_rate_hz: float = 50.0,
+        allow_large_dt: bool = False,
     ) -> None:
         EzPickle.__init__(self, fish, fluid, drive_amplitude, frequency_profile, frequency_band, switch_interval,
                           control_period, dt, episode_duration, forward_reward_weight, power_cost_weight,
                           observation_noise, reset_noise_scale, initial_action, driver,
-                          terminate_on_preload_loss, render_mode, rerun_path, rerun_rate_hz)
+                          terminate_on_preload_loss, render_mode, rerun_path, rerun_rate_hz, allow_large_dt)
         if fish is None:
             fish = default_fish(4, "free")
         if not isinstance(fish, (FishSpec, FishModel)):
@@ -281,6 +287,10 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
             raise ValueError(f"dt = {self.dt} s is too large for the drivers' lag: RK4 needs dt <= "
                              f"{self.actuators.max_stable_step('rk4'):.4g} s")
         self.force_min, self.force_max = driver.force_min, driver.force_max
+        # the exact angle drive holds the drive joint; the stiffest body is every leg at force_max
+        self.allow_large_dt = bool(allow_large_dt)
+        check_time_step(self.dt, self.fish, fluid, drive=AngleDrive(self.drive_amplitude, 1.0),
+                        force=self.force_max, actuators=self.actuators, allow_large_dt=self.allow_large_dt)
 
         self.modal_analysis = ModalAnalysis(self.fish, "free", "held", fluid)
         self.tunable_band: Band = self.modal_analysis.band()
@@ -397,6 +407,12 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         return float(a) if a.ndim == 0 else a
 
     def _check_action(self, action: ArrayLike) -> NDArray[np.float64]:
+        raw = np.asarray(action) if not isinstance(action, str) else None
+        # numpy casts complex to float with only a warning (dropping the imaginary part) and
+        # booleans to 0/1: both are refused, only real numbers are actions
+        if raw is not None and (np.iscomplexobj(raw) or holds_bool(action) or holds_bool(raw)
+                                or (raw.dtype == object and any(isinstance(v, complex) for v in raw.flat))):
+            raise ValueError(f"action must be real numbers in [-1, 1] (not complex or boolean), got {action!r}")
         try:
             a = np.asarray(action, dtype=float)
         except (TypeError, ValueError):
@@ -441,7 +457,7 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         self._dynamics = FishDynamics(self.fish_model, fluid=self._hydro, drive=self._drive,
                                       forces=self._command, actuators=self.actuators)
         # the simulator's own step (RK4, split at frequency switches, constraints, state checks)
-        self._stepper = Simulator(dynamics=self._dynamics, dt=self.dt)
+        self._stepper = Simulator(dynamics=self._dynamics, dt=self.dt, allow_large_dt=self.allow_large_dt)
         q0 = np.zeros(self._nq)
         if self.reset_noise_scale > 0:
             q0[self._mi] = self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, self.n_modules)

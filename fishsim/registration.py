@@ -19,4 +19,6 @@ def register_envs() -> None:
     """Register the fishsim environments with Gymnasium (idempotent)."""
     if STIFFNESS_SCHEDULING_ID not in registry:
         # the env truncates itself at episode_duration, so no TimeLimit (max_episode_steps) here
-        register(id=STIFFNESS_SCHEDULING_ID, entry_point="envs.stiffness_scheduling:StiffnessSchedulingEnv")
+        # the vector entry point (make_vec's default mode) reports a dead worker by its index
+        register(id=STIFFNESS_SCHEDULING_ID, entry_point="envs.stiffness_scheduling:StiffnessSchedulingEnv",
+                 vector_entry_point="envs.vector:make_vector_env")

@@ -1,0 +1,116 @@
+"""fishsim's vector entry point: process-parallel envs whose dead workers are reported.
+
+``gymnasium.make_vec("fishsim/StiffnessScheduling-v0", num_envs=8)`` builds a
+:class:`FishAsyncVectorEnv` (one process per sub-env, as Gymnasium's ``AsyncVectorEnv``). When
+a worker process dies (killed, out of memory, a crash in native code) Gymnasium's own class
+fails with a bare ``BrokenPipeError`` or ``EOFError`` on the next ``step``, ``reset`` or
+``close`` and leaves the other workers running. This one raises :class:`WorkerDiedError`
+naming the sub-env index, the process id and its exit code, stops the surviving workers and
+closes the vector env, so ``close`` afterwards is a no-op. (``vectorization_mode="async"``
+still gives Gymnasium's plain class: Gymnasium offers no hook into it.)
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+from gymnasium.vector import AsyncVectorEnv, SyncVectorEnv
+from gymnasium.vector.async_vector_env import AsyncState
+
+__all__ = ["WorkerDiedError", "FishAsyncVectorEnv", "make_vector_env"]
+
+_PIPE_ERRORS = (BrokenPipeError, EOFError, ConnectionResetError)
+
+
+class WorkerDiedError(RuntimeError):
+    """A vector env's worker process died; the message names the sub-env index.
+
+    Attributes:
+        indices: the sub-env indices (0-based) whose workers were found dead.
+    """
+
+    def __init__(self, indices: list[int], detail: str, action: str) -> None:
+        self.indices = indices
+        super().__init__(f"vector env worker for sub-env {detail} died during {action}; the other workers "
+                         "were stopped and the vector env closed: make a new one")
+
+
+class FishAsyncVectorEnv(AsyncVectorEnv):
+    """``gymnasium.vector.AsyncVectorEnv`` that turns a dead worker into :class:`WorkerDiedError`
+    (naming its sub-env index) and cleans up the other workers."""
+
+    def _dead(self) -> list[int]:
+        return [i for i, p in enumerate(self.processes) if not p.is_alive()]
+
+    def _describe(self, dead: list[int]) -> str:
+        return ", ".join(f"{i} (pid {self.processes[i].pid}, exit code {self.processes[i].exitcode})" for i in dead)
+
+    def _shut_down(self) -> None:
+        """Stop every worker still alive, close the pipes, mark the vector env closed."""
+        for process in self.processes:
+            if process.is_alive():
+                process.terminate()
+        for pipe in self.parent_pipes:
+            if pipe is not None:
+                pipe.close()
+        for process in self.processes:
+            process.join(timeout=5.0)
+        self._state = AsyncState.DEFAULT
+        self.closed = True
+
+    def _guarded(self, action: str, call: Callable[[], Any]) -> Any:
+        dead = [] if self.closed else self._dead()
+        if not dead:
+            try:
+                return call()
+            except _PIPE_ERRORS:
+                for process in self.processes:  # a worker that just died may still be exiting
+                    process.join(timeout=1.0) if not process.is_alive() else None
+                dead = self._dead()
+                if not dead:
+                    raise
+        detail = self._describe(dead)
+        self._shut_down()
+        raise WorkerDiedError(dead, detail, action) from None
+
+    def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):
+        """As ``AsyncVectorEnv.reset``; raises :class:`WorkerDiedError` for a dead worker."""
+        return self._guarded("reset", lambda: super(FishAsyncVectorEnv, self).reset(seed=seed, options=options))
+
+    def step(self, actions):
+        """As ``AsyncVectorEnv.step``; raises :class:`WorkerDiedError` for a dead worker."""
+        return self._guarded("step", lambda: super(FishAsyncVectorEnv, self).step(actions))
+
+    def call(self, name: str, *args: Any, **kwargs: Any) -> tuple[Any, ...]:
+        """As ``AsyncVectorEnv.call``; raises :class:`WorkerDiedError` for a dead worker."""
+        return self._guarded(f"call({name!r})", lambda: super(FishAsyncVectorEnv, self).call(name, *args, **kwargs))
+
+    def close_extras(self, timeout: float | None = None, terminate: bool = False) -> None:
+        """Close the workers; with one dead, stop the others instead of failing on its pipe."""
+        if self._dead():
+            self._shut_down()
+            return
+        try:
+            super().close_extras(timeout=timeout, terminate=terminate)
+        except _PIPE_ERRORS:
+            self._shut_down()
+
+
+def make_vector_env(num_envs: int = 1, *, asynchronous: bool = True, **env_kwargs: Any) -> gym.vector.VectorEnv:
+    """The vector entry point of ``fishsim/StiffnessScheduling-v0`` (``gymnasium.make_vec``).
+
+    Args:
+        num_envs: number of sub-envs (>= 1); sub-env k is seeded seed + k on reset.
+        asynchronous: one worker process per sub-env (:class:`FishAsyncVectorEnv`, default) or
+            all in this process (``SyncVectorEnv``).
+        env_kwargs: passed to every :class:`envs.stiffness_scheduling.StiffnessSchedulingEnv`.
+    """
+    from envs.stiffness_scheduling import StiffnessSchedulingEnv
+
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    env_kwargs.pop("max_episode_steps", None)  # the env truncates itself at episode_duration
+    fns = [lambda: StiffnessSchedulingEnv(**env_kwargs) for _ in range(num_envs)]
+    return FishAsyncVectorEnv(fns) if asynchronous else SyncVectorEnv(fns)
