@@ -1,7 +1,7 @@
 """Linearised wet modal analysis at the straight pose, the tunable band, and force matching.
 
-Linearising the chain about the straight pose q0 = 0, v = 0 (see ``shared/DESIGN.md``,
-"Resonance"):
+Linearising the chain about the straight pose q0 = 0, v = 0 (see ``docs/model.md``,
+"Modes, resonance and matching"):
 
     M_w = M(q0) + sum_j J_j^T M_A,j J_j        (rigid body + strip-theory added mass)
     K   = diag(K_j(f_j)) on the module joints, zero elsewhere
@@ -293,6 +293,8 @@ class ModalAnalysis:
             ValueError: a non-finite or non-positive frequency or detuning, or an invalid profile.
         """
         try:
+            if isinstance(drive_frequency, (bool, np.bool_)):
+                raise TypeError
             target = float(drive_frequency)
         except (TypeError, ValueError):
             raise ValueError(f"drive_frequency must be a number in Hz, got {drive_frequency!r}") from None

@@ -18,12 +18,17 @@ the key path and what is allowed. Sections (all optional except ``drive``; defau
   piecewise linear in time) or ``"matched"`` (planned by :mod:`fishsim.modes` so the first wet
   mode sits on the drive frequency; ``profile = "uniform" | "equal_stiffness"``; ``detuning``
   r > 0 places the first mode at f_drive / r, see :func:`fishsim.modes.match_forces`);
-* ``[run]``: ``duration_s``, ``dt_s``, ``record_every``, ``integrator``;
+* ``[run]``: ``duration_s``, ``dt_s`` (refused outside the integrator's accuracy region, see
+  :mod:`fishsim.sim.timestep`, unless ``allow_large_dt = true``), ``record_every``, ``integrator``;
 * ``[sweep]``: ``frequencies_hz`` and/or ``forces_n``, each a list or ``{start, stop, num}``;
   every combination is one run (a force in the grid replaces the schedule by a constant one);
 * ``[compare]``: ``fixed_forces_n`` (a list or ``{start, stop, num}``) with a ``matched``
   schedule: the matched run plus one run per fixed uniform force (matched versus fixed);
 * ``[outputs]``: ``figures``, ``parquet``.
+
+Beyond each key's own range: booleans are accepted only by on/off keys (``n_modules = true`` is
+an error, not 1); every force must lie in the fish's actuator range (``FishSpec.force_range``);
+``drive.ramp_s`` may not exceed ``run.duration_s``.
 
 A top-level ``kind = "module"`` file is a :class:`ModuleScenario` instead (the paper's module
 figures and design results): sections ``[design]`` and ``[outputs]`` only.
@@ -37,7 +42,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -56,8 +61,26 @@ NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
 FiniteFloat = Annotated[float, Field(allow_inf_nan=False)]
 
 
+def _holds_bool(value: Any) -> bool:
+    if isinstance(value, bool):
+        return True
+    if isinstance(value, (list, tuple)):
+        return any(_holds_bool(v) for v in value)
+    return False
+
+
 class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, strict=False)
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _no_bool_numbers(cls, value: Any, info: ValidationInfo) -> Any:
+        # pydantic's lax mode reads true as 1 (n_modules = true ran a one-module fish): only
+        # fields declared bool take booleans
+        field = cls.model_fields.get(info.field_name or "")
+        if field is not None and field.annotation is not bool and _holds_bool(value):
+            raise ValueError("a boolean is not a number here (true/false are only for on/off keys)")
+        return value
 
 
 class Grid(_Section):
@@ -213,6 +236,7 @@ class RunSection(_Section):
     dt_s: Annotated[float, Field(gt=0, le=0.01, allow_inf_nan=False)] = 4e-3
     record_every: Annotated[int, Field(ge=1, le=1000)] = 2
     integrator: Literal["rk4", "semi_implicit_euler"] = "rk4"
+    allow_large_dt: bool = False
 
     @model_validator(mode="after")
     def _steps(self) -> RunSection:
@@ -269,7 +293,39 @@ class Scenario(_Section):
             raise ValueError("sweep.forces_n sweeps constant forces: it needs schedule.kind = 'constant'")
         if self.schedule.kind == "constant" and self.schedule.force_n is None and self.sweep.forces_n is None:
             raise ValueError("a constant schedule needs schedule.force_n (or sweep.forces_n)")
+        if self.drive.ramp_s > self.run.duration_s:
+            raise ValueError(f"drive.ramp_s ({self.drive.ramp_s:g} s) is longer than the run "
+                             f"(run.duration_s = {self.run.duration_s:g} s): the drive would never reach "
+                             "full amplitude; shorten the ramp or lengthen the run")
+        self._check_forces_and_step()
         return self
+
+    def _check_forces_and_step(self) -> None:
+        """Every commanded force inside the fish's actuator range; dt inside RK4's accuracy region."""
+        from fishsim.drive import AngleDrive
+        from fishsim.sim.timestep import TimeStepError, check_time_step
+
+        spec = self.fish.spec()
+        lo, hi = spec.force_range
+        named = [("schedule.force_n", [self.schedule.force_n]), ("schedule.forces_n", self.schedule.forces_n),
+                 ("sweep.forces_n", _axis(self.sweep.forces_n)),
+                 ("compare.fixed_forces_n", None if self.compare is None else _axis(self.compare.fixed_forces_n))]
+        forces = []
+        for key, values in named:
+            for k, f in enumerate(v for v in (values or []) if v is not None):
+                if not lo <= f <= hi:
+                    raise ValueError(f"{key}: {f:g} N is outside the fish's actuator range [{lo:g}, {hi:g}] N "
+                                     "(a leg below it is too slack to hold the module, above it the drivers "
+                                     "cannot push)")
+                forces.append(f)
+        # a matched schedule may plan any force in the range
+        top = max(forces) if forces and self.schedule.kind != "matched" else None
+        drive = AngleDrive(0.0, 1.0) if self.drive.kind == "angle" else None
+        try:
+            check_time_step(self.run.dt_s, spec, self.fluid.spec(), drive=drive, force=top,
+                            integrator=self.run.integrator, allow_large_dt=self.run.allow_large_dt)
+        except TimeStepError as exc:
+            raise ValueError(f"run.dt_s: {exc}") from None
 
     # ------------------------------------------------------------------ derived
     @property

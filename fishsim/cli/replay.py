@@ -43,6 +43,8 @@ def _positive(ctx: click.Context, param: click.Parameter, value):
 @click.option("--dt", type=float, default=2e-3, show_default=True, callback=_positive, help="RK4 time step, s.")
 @click.option("--rate", type=float, default=50.0, show_default=True, callback=_positive,
               help="Logging rate, samples per simulated second.")
+@click.option("--allow-large-dt", is_flag=True,
+              help="Run even with a --dt the time-step guard refuses (results untrustworthy).")
 @click.option("--fluid-arrows/--no-fluid-arrows", default=True, show_default=True, help="Draw fluid force arrows.")
 @click.option("--spawn", is_flag=True, help="Also stream to a newly started Rerun viewer (needs a display).")
 @click.option("--port", type=click.IntRange(1, 65535), default=9876, show_default=True,
@@ -51,8 +53,8 @@ def _positive(ctx: click.Context, param: click.Parameter, value):
               help=f"Also stream to a running viewer or `rerun --serve-grpc` at this gRPC URL "
                    f"(flag alone: {_DEFAULT_URL}).")
 def record_command(out: Path | None, duration: float, frequency: float, amplitude: float, force: float,
-                   modules: int, dt: float, rate: float, fluid_arrows: bool, spawn: bool, port: int,
-                   connect_url: str | None) -> None:
+                   modules: int, dt: float, rate: float, allow_large_dt: bool, fluid_arrows: bool, spawn: bool,
+                   port: int, connect_url: str | None) -> None:
     """Simulate the default fish swimming and record it (OUT.rrd and/or a live viewer)."""
     from fishsim import viz
     from fishsim.body import build_model, default_fish
@@ -63,6 +65,11 @@ def record_command(out: Path | None, duration: float, frequency: float, amplitud
 
     if out is None and not spawn and connect_url is None:
         raise click.UsageError("give OUT.rrd, --spawn or --connect (where should the recording go?)")
+    from fishsim.sim.timestep import check_time_step
+
+    # an untrustworthy step is refused before anything is opened or written
+    check_time_step(dt, default_fish(modules, "free"), FluidSpec(), drive=AngleDrive(amplitude, frequency),
+                    force=force, allow_large_dt=allow_large_dt)
     # Every destination (path, URL, spawned viewer) is checked here, before the run.
     recording = viz.open_recording(out, spawn=spawn, connect_url=connect_url, port=port)
     fish = default_fish(modules, "free")
@@ -71,8 +78,8 @@ def record_command(out: Path | None, duration: float, frequency: float, amplitud
     record_every = max(1, int(round(1.0 / (rate * dt))))  # no need to record much faster than we log
     started = time.perf_counter()
     try:
-        trajectory = Simulator(build_model(fish), fluid=fluid, drive=drive, forces=force, dt=dt).run(
-            duration, record_every=record_every)
+        trajectory = Simulator(build_model(fish), fluid=fluid, drive=drive, forces=force, dt=dt,
+                               allow_large_dt=allow_large_dt).run(duration, record_every=record_every)
     except BaseException:  # no half-written recording left behind
         recording.disconnect()
         if out is not None:

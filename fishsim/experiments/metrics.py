@@ -67,7 +67,14 @@ from numpy.typing import NDArray
 from fishsim.body import FishSpec
 from fishsim.sim.trajectory import Trajectory
 
-__all__ = ["SwimMetrics", "MetricsError", "compute_metrics", "period_means", "settled_period"]
+__all__ = ["SwimMetrics", "MetricsError", "compute_metrics", "metrics_status", "period_means", "settled_period",
+           "MIN_SPEED_M_S"]
+
+MIN_SPEED_M_S = 1e-6
+"""Forward speed (m/s) at or below which a free swimmer counts as not swimming: the Strouhal
+number, cost of transport and Froude efficiency (all over U) are then undefined. 1 um/s is far
+below any swimming speed of the model and far above round-off (a never-started drive gives
+about 1e-61 m/s)."""
 
 
 class MetricsError(ValueError):
@@ -113,6 +120,35 @@ class SwimMetrics:
             else:
                 row[f.name] = value
         return row
+
+
+def metrics_status(m: SwimMetrics, spec: FishSpec) -> str:
+    """``"ok"`` when every metric the run's kind defines is a finite number, else
+    ``"undefined: ..."`` naming the metrics and why (a table must not call such a run ok).
+
+    Free head: the forward speed must exceed :data:`MIN_SPEED_M_S` and the Strouhal number,
+    cost of transport, tail amplitude, phase lags, drive power and power factor be finite.
+    Clamped head: the mean thrust, drive power, phase lags and power factor must be finite
+    (speed, Strouhal number and cost of transport are undefined by design when tethered).
+    """
+    core = {"tail_amplitude_m": m.tail_amplitude_m, "mean_drive_power_w": m.mean_drive_power_w,
+            "drive_power_factor": m.drive_power_factor, "peak_leg_force_n": m.peak_leg_force_n,
+            "min_leg_force_n": m.min_leg_force_n,
+            **{f"phase_lag_rad_{j}": v for j, v in enumerate(m.phase_lag_rad, start=1)},
+            **{f"module_amplitude_rad_{j}": v for j, v in enumerate(m.module_amplitude_rad, start=1)}}
+    if spec.root == "clamped":
+        core["mean_thrust_n"] = m.mean_thrust_n
+    else:
+        if not (m.mean_speed_m_s > MIN_SPEED_M_S):
+            return (f"undefined: the fish did not swim (mean forward speed {m.mean_speed_m_s:.3g} m/s <= "
+                    f"{MIN_SPEED_M_S:g} m/s), so strouhal, cost_of_transport_j_kg_m and froude_efficiency "
+                    "are undefined")
+        core.update(mean_speed_m_s=m.mean_speed_m_s, strouhal=m.strouhal,
+                    cost_of_transport_j_kg_m=m.cost_of_transport_j_kg_m)
+    bad = [name for name, value in core.items() if not math.isfinite(value)]
+    if bad:
+        return f"undefined: {', '.join(bad)} not a finite number"
+    return "ok"
 
 
 def _interp_rows(t: NDArray[np.float64], values: NDArray[np.float64], at: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -27,7 +27,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from fishsim.experiments.metrics import MetricsError, compute_metrics
+from fishsim.experiments.metrics import MetricsError, compute_metrics, metrics_status
 from fishsim.scenario import Scenario, ScenarioError
 
 __all__ = ["RunPoint", "plan_runs", "run_point", "Executor", "SerialExecutor", "ProcessExecutor",
@@ -110,7 +110,8 @@ def simulate_point(scenario: Scenario, point: RunPoint):
     from fishsim.sim import Simulator
 
     sim = Simulator(scenario.fish.spec(), fluid=scenario.fluid.spec(), drive=scenario.drive.build(point.frequency_hz),
-                    forces=_schedule(scenario, point), dt=scenario.run.dt_s, integrator=scenario.run.integrator)
+                    forces=_schedule(scenario, point), dt=scenario.run.dt_s, integrator=scenario.run.integrator,
+                    allow_large_dt=scenario.run.allow_large_dt)
     return sim.run(scenario.run.duration_s, record_every=scenario.run.record_every)
 
 
@@ -133,7 +134,7 @@ def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
             piece = tr if a == float(tr.t[0]) and b == float(tr.t[-1]) else _slice(tr, a, b)
             m = compute_metrics(piece, spec, fluid=fluid)
             command = np.asarray(piece.force_command)
-            rows.append({**base, "segment": k, "segment_start_s": a, "status": "ok",
+            rows.append({**base, "segment": k, "segment_start_s": a, "status": metrics_status(m, spec),
                          "mean_force_command_n": float(command.mean()), **m.as_row()})
         return rows
     except (SimulationError, MetricsError) as exc:

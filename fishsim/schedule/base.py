@@ -67,6 +67,20 @@ def _check_n_modules(n_modules: object) -> int:
     return int(n_modules)
 
 
+def holds_bool(values: object) -> bool:
+    """True if ``values`` is or contains a boolean (a Python bool, np.bool_ or a bool array).
+
+    numpy reads True as 1: a force of ``True`` would silently become 1 N.
+    """
+    if isinstance(values, (bool, np.bool_)):
+        return True
+    if isinstance(values, np.ndarray):
+        return values.dtype == bool or (values.dtype == object and any(holds_bool(v) for v in values.flat))
+    if isinstance(values, (list, tuple)):
+        return any(holds_bool(v) for v in values)
+    return False
+
+
 def _first_bad(mask: NDArray[np.bool_]) -> tuple[int, ...]:
     return tuple(int(i) for i in np.argwhere(mask)[0])
 

@@ -15,6 +15,7 @@ from fishsim.schedule.base import (
     _check_n_modules,
     _check_series,
     _first_bad,
+    holds_bool,
 )
 
 
@@ -26,6 +27,8 @@ def _module_leg_forces(
     Accepted shapes, K = n_knots: (), (N,), (N, 2) without knots; (K,), (K, N), (K, N, 2)
     with knots. A force per module applies to both of its legs.
     """
+    if holds_bool(values):
+        raise ScheduleError(f"{what} must be numbers (N), not booleans, got {values!r}")
     try:
         arr = np.array(values, dtype=float)
     except (TypeError, ValueError):
@@ -56,6 +59,8 @@ def _module_leg_forces(
 
 
 def _knot_axis(values: ArrayLike, what: str, unit: str, positive: bool) -> NDArray[np.float64]:
+    if holds_bool(values):
+        raise ScheduleError(f"{what} must be numbers ({unit}), not booleans, got {values!r}")
     try:
         axis = np.array(values, dtype=float)
     except (TypeError, ValueError):

@@ -110,7 +110,9 @@ class FishDynamics:
             array broadcastable to (N, 2) in N (constant, inside the spec's ``force_range``:
             a ValueError names the module, leg and range otherwise), or None for the middle of
             the spec's ``force_range`` on every leg. A schedule's range is checked by an
-            ``ActuatorBank`` (or ``fishsim.schedule.validate_schedule`` before a run).
+            ``ActuatorBank``, or without one at every command against the spec's
+            ``force_range`` (``ActuatorRangeError`` naming t, module and leg); and
+            ``fishsim.schedule.validate_schedule`` checks a run's whole grid before it starts.
         actuators: a ``fishsim.schedule.ActuatorBank`` (actual forces lag the command), or None
             for ideal drivers (actual = command).
         backend: None (default: the environment variable ``FISHSIM_BACKEND``, else "auto"),
@@ -155,6 +157,7 @@ class FishDynamics:
         self._others = others
         self._others_block = np.ix_(others, others)
 
+        self._force_range = tuple(float(f) for f in spec.force_range)
         self.schedule = self._coerce_schedule(forces)
         self.actuators = actuators
 
@@ -224,6 +227,10 @@ class FishDynamics:
             return ConstantCommand(np.full((n, 2), 0.5 * (lo + hi)))
         if hasattr(forces, "command"):
             return forces
+        from fishsim.schedule.base import holds_bool
+
+        if holds_bool(forces):
+            raise ValueError(f"forces must be numbers in N, not booleans, got {forces!r}")
         arr = np.asarray(forces, dtype=float)
         try:
             arr = np.broadcast_to(arr if arr.ndim != 1 else arr[:, None], (n, 2))
@@ -282,7 +289,28 @@ class FishDynamics:
         schedule = self.schedule
         if type(schedule) is ConstantCommand:  # the common case: skip the drive frequency lookup
             return schedule.forces
-        return np.asarray(schedule.command(t, self.drive_frequency(t)), dtype=float)
+        command = np.asarray(schedule.command(t, self.drive_frequency(t)), dtype=float)
+        if self.actuators is None:  # ideal drivers: the same range an ActuatorBank would admit
+            lo, hi = self._force_range
+            if command.shape != (self.n_modules, 2) or not (command.min() >= lo and command.max() <= hi):
+                self._refuse_command(t, command)
+        return command
+
+    def _refuse_command(self, t: float, command: NDArray[np.float64]) -> None:
+        """Raise for a schedule's command of the wrong shape, non-finite or outside the fish's
+        ``force_range`` (the ideal drivers' range), naming t, the module and the leg."""
+        from fishsim.schedule import ActuatorRangeError, ScheduleError
+
+        if command.shape != (self.n_modules, 2):
+            raise ScheduleError(f"schedule {self.schedule!r} commands shape {command.shape} at t = {t:.6g} s; "
+                                f"expected (N, 2) = ({self.n_modules}, 2) N")
+        lo, hi = self._force_range
+        bad = ~((command >= lo) & (command <= hi))
+        j, i = (int(k) for k in np.argwhere(bad)[0])
+        if not np.isfinite(command[j, i]):
+            raise ScheduleError(f"schedule {self.schedule!r} commands a non-finite force {command[j, i]} for "
+                                f"module {j + 1} leg {i + 1} at t = {t:.6g} s")
+        raise ActuatorRangeError(j + 1, i + 1, float(command[j, i]), lo, hi, float(t))
 
     def initial_state(self, q0: ArrayLike | None = None, v0: ArrayLike | None = None) -> NDArray[np.float64]:
         """State at t = 0: q0, v0 (default zeros: straight, at rest), forces = the command at 0.
