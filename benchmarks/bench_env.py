@@ -1,8 +1,8 @@
 """Speed of ``fishsim/StiffnessScheduling-v0``: single env and vectorised, next to Swimmer-v5 and
 ``mujoco.rollout`` of the benchmark's MuJoCo fish, in one run.
 
-    /work/venv/bin/python benchmarks/bench_env.py            # ~3-4 min on 2 cores
-    /work/venv/bin/python benchmarks/bench_env.py --quick    # ~1 min (no 64-env rows)
+    python benchmarks/bench_env.py            # ~3-4 min on 2 cores
+    python benchmarks/bench_env.py --quick    # ~1 min (no 64-env rows)
 
 Rows (median [min..max] over repeats after a warm-up; ``time.perf_counter``):
 

@@ -1,7 +1,7 @@
 """Speed of the fishsim step against MuJoCo (the same fish) and Gymnasium's Swimmer-v5, in one run.
 
-    /work/venv/bin/python benchmarks/bench_step.py            # ~1-2 min on 2 cores
-    /work/venv/bin/python benchmarks/bench_step.py --quick    # ~15 s
+    python benchmarks/bench_step.py            # ~1-2 min on 2 cores
+    python benchmarks/bench_step.py --quick    # ~15 s
 
 Cases (simulated seconds per wall-clock second, median and min-max over repeats):
 

@@ -1,6 +1,6 @@
 """Cost of Rerun recordings: .rrd size per simulated second and the slowdown logging adds to a run.
 
-Run: /work/venv/bin/python benchmarks/bench_viz.py [--duration 4] [--repeats 5]
+Run: python benchmarks/bench_viz.py [--duration 4] [--repeats 5]
 
 The run is the `fishsim record` default: default fish (N = 4, free head), exact angle drive
 0.3 rad at 2.1 Hz, 55 N on every leg, RK4 dt = 2 ms, records every 10 steps (the 50 Hz logging

@@ -1,6 +1,6 @@
 """fishsim: a serial-chain robotic fish simulator built from RAPRPM variable-stiffness modules.
 
-The library is organised one concern per module (see ``shared/DESIGN.md``):
+The library is organised one concern per module (the model: ``docs/model.md``):
 ``raprpm`` (one module's exact stiffness model), ``design`` (the paper's geometric design
 problem), ``body`` (fish spec and Pinocchio model), ``hydro`` (fluid forces), ``drive`` (head
 drive), ``schedule`` (internal-force schedules and linear drivers), ``modes`` (wet modal

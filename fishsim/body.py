@@ -1,6 +1,6 @@
 """The fish body: a validated specification and its Pinocchio rigid-body model.
 
-Chain (see ``shared/DESIGN.md``, "The fish", and the shared frame conventions):
+Chain (see ``docs/model.md``, "The body"):
 head (rigid, carries the drive) -> drive joint -> segment 0 -> module 1 joint -> segment 1
 -> ... -> module N joint -> segment N (carries the caudal fin; trailing edge behind it).
 

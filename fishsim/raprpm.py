@@ -1,6 +1,6 @@
 """One RAPRPM module: exact kinematics, leg forces, torque and torsional stiffness.
 
-Conventions (see ``shared/DESIGN.md``, "One module", and Li et al., §2):
+Conventions (see ``docs/model.md``, "One module", and Li et al., §2):
 
 * Frame XOY sits at the rotation centre O, Y along OB3 towards the top platform.
 * At platform angle ``q`` (rad) the upper joints are ``r_i = R(q) (s_i r_a, L_c)`` with
@@ -323,7 +323,7 @@ def optimal_center_height(r_a: ArrayLike, r_b: ArrayLike, l_0: ArrayLike) -> NDA
 
 
 def paper_check_module() -> ModuleGeometry:
-    """DESIGN.md's check module: r_a = r_b = 50 mm, l_0 = 288 mm, L_c = 144 mm, k' = 4.1 N/mm."""
+    """The check module of docs/model.md ("One module"): r_a = r_b = 50 mm, l_0 = 288 mm, L_c = 144 mm, k' = 4.1 N/mm."""
     return ModuleGeometry.from_mm(50.0, 50.0, 288.0, 144.0, 4.1)
 
 

@@ -1,6 +1,6 @@
 """Data types of the hydrodynamics library: fluid and shape specs, kinematic state, results.
 
-Frames (see ``/tmp/interfaces.md`` and ``shared/DESIGN.md``): planar, z out of the swimming
+Frames (see ``docs/model.md``, "Conventions and units"): planar, z out of the swimming
 plane. Every segment has a local frame whose x axis points forward along the body (towards the
 head) and whose y axis points to the fish's left. ``S`` is the number of segments that see the
 fluid (head and segments 0..N), ``nv`` the number of generalised velocities.
