@@ -8,57 +8,24 @@ import pytest
 from test_hydro import rot
 
 from fishsim.hydro import FluidSpec, Hydrodynamics, SegmentShape, SegmentState, lighthill_force
+from fishsim.verify.references import LighthillWave
 
 RHO = 1000.0
 SPAN = 0.1
 M_L = RHO * np.pi * SPAN**2 / 4  # beta = 1
 SHAPE_1 = SegmentShape([0.5], [0.08], [0.03], fin_span=SPAN, fin_chord=0.05)
 
-BODY_LENGTH = 0.5  # m, head at x = 0, tail at x = -L (x forward)
-WAVENUMBER = 2 * np.pi / BODY_LENGTH  # one wavelength on the body, 1/m
-OMEGA = 2 * np.pi * 2.0  # 2 Hz, so the wave speed is c = omega/k = 1 m/s
-
-
-def tail_state(t: float, tail_amplitude: float, stream: float) -> SegmentState:
-    """Tail kinematics of a body held in a stream U (current (-U, 0): head to tail) with the
-    travelling wave h = a(s) sin(k s - omega t), s = -x the distance from the head, a(s) =
-    a_L (s/L)^2 growing to the tail. The tail point stays at x = -L (small amplitude: no surge),
-    its tangent (forward) is (1, dh/dx) normalised, its velocity (0, dh/dt)."""
-    s = BODY_LENGTH
-    phase = WAVENUMBER * s - OMEGA * t
-    a, da = tail_amplitude, 2 * tail_amplitude / s
-    h_t = -OMEGA * a * np.cos(phase)
-    h_x = -(da * np.sin(phase) + a * WAVENUMBER * np.cos(phase))  # dh/dx = -dh/ds
-    r_tail = rot(np.arctan(h_x))
-    twist = np.array([*(r_tail.T @ np.array([0.0, h_t])), 0.0])
-    return SegmentState(
-        position=np.array([[-s / 2, 0.0]]),
-        rotation=r_tail[None],
-        twist=np.zeros((1, 3)),
-        jacobian=np.eye(3)[None],
-        drift=np.zeros((1, 3)),
-        tail_position=np.array([-s, a * np.sin(phase)]),
-        tail_rotation=r_tail,
-        tail_twist=twist,
-        tail_jacobian=np.eye(3),
-    )
+WAVE = LighthillWave(body_length=0.5, frequency=2.0, span=SPAN, density=RHO)
+"""The travelling wave of the 1960 comparison (fishsim.verify.references, shared with
+``fishsim verify``): one wavelength on a 0.5 m body, 2 Hz, so the wave speed is 1 m/s."""
 
 
 def lighthill_1960(tail_amplitude: float, stream: float) -> float:
-    """T = 1/2 m(L) [<h_t^2> - U^2 <h_x^2>] at the tail for the wave of :func:`tail_state`."""
-    a, da = tail_amplitude, 2 * tail_amplitude / BODY_LENGTH
-    mean_ht2 = 0.5 * (OMEGA * a) ** 2
-    mean_hx2 = 0.5 * (da**2 + (a * WAVENUMBER) ** 2)
-    return 0.5 * M_L * (mean_ht2 - stream**2 * mean_hx2)
+    return WAVE.thrust_1960(tail_amplitude, stream)
 
 
-def mean_tail_force(tail_amplitude: float, stream: float, samples: int = 256) -> np.ndarray:
-    """Average of the world tail force over one period (uniform samples: exact for a periodic
-    trigonometric polynomial up to degree samples - 1, so quadrature error is negligible)."""
-    hydro = Hydrodynamics(FluidSpec.dry(lighthill=True, current=(-stream, 0.0)), SHAPE_1)
-    period = 2 * np.pi / OMEGA
-    times = np.arange(samples) * period / samples
-    return np.mean([hydro.evaluate(tail_state(t, tail_amplitude, stream), t).tail_force for t in times], axis=0)
+def mean_tail_force(tail_amplitude: float, stream: float) -> np.ndarray:
+    return WAVE.mean_tail_force(tail_amplitude, stream)
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""The exact RAPRPM model against the paper's closed forms, finite differences and DESIGN.md's check value."""
+"""The exact RAPRPM model against the paper's closed forms, finite differences and the paper's check value."""
 
 import numpy as np
 import pytest
@@ -11,18 +11,9 @@ from fishsim.raprpm import (
     optimal_center_height,
     paper_check_module,
 )
+from fishsim.verify.references import PAPER_GEOMETRIES_MM
 
-# Geometries spanning the paper's design space (mm, N/mm): equal, wide-bottom, wide-top,
-# pivot at either platform, and the two published optima.
-GEOMETRIES_MM = [
-    (50, 50, 288, 144, 4.1),
-    (22, 130, 288, 170, 4.1),
-    (30, 64, 288, 149.5, 4.1),
-    (100, 40, 288, 60, 4.1),
-    (50, 80, 288, 0, 4.1),
-    (50, 80, 288, 288, 4.1),
-    (10, 10, 100, 30, 1.0),
-]
+GEOMETRIES_MM = PAPER_GEOMETRIES_MM  # the design space, shared with ``fishsim verify``
 
 
 @pytest.fixture(params=GEOMETRIES_MM, ids=lambda g: "-".join(str(v) for v in g))
@@ -31,7 +22,7 @@ def geom(request) -> ModuleGeometry:
 
 
 def test_design_check_value():
-    """DESIGN.md: K_a = 8.64 N m/rad and K_p = 20.5 N m/rad (exact arithmetic, so 1e-12)."""
+    """The paper's check module (docs/model.md): K_a = 8.64 N m/rad and K_p = 20.5 N m/rad (exact arithmetic, so 1e-12)."""
     g = paper_check_module()
     k = g.stiffness(0.0, 60.0)
     assert k.active == pytest.approx(8.64, rel=1e-12)

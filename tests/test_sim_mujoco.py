@@ -1,36 +1,16 @@
-"""Dry dynamics of the fish chain against MuJoCo, an independent rigid-body engine."""
+"""Dry dynamics of the fish chain against MuJoCo, an independent rigid-body engine (the MuJoCo
+side is fishsim.verify.references.mujoco_trajectory, shared with ``fishsim verify``)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from fishsim.body import FishModel, build_model, default_fish
-from fishsim.mjcf import fish_mjcf, module_passive_callback
+from fishsim.body import build_model, default_fish
 from fishsim.sim import Simulator
+from fishsim.verify.references import mujoco_trajectory
 
 mujoco = pytest.importorskip("mujoco")
-
-
-def _run_mujoco(fm: FishModel, forces: np.ndarray, q0: np.ndarray, dt: float, n_steps: int) -> np.ndarray:
-    """MuJoCo trajectory of qpos (n_steps + 1, nq) of the same chain (``fishsim.mjcf``: same
-    masses, centres, inertias, joint placements; RK4, no gravity, damping, armature or
-    contacts), with the module torques from MuJoCo's own qpos at every RK4 stage through the
-    passive-force callback."""
-    m = mujoco.MjModel.from_xml_string(fish_mjcf(fm, dt, integrator="RK4"))
-    d = mujoco.MjData(m)
-    assert m.nq == fm.model.nq
-    d.qpos[:] = q0
-    out = np.empty((n_steps + 1, m.nq))
-    out[0] = d.qpos
-    mujoco.set_mjcb_passive(module_passive_callback(fm, forces))
-    try:
-        for k in range(n_steps):
-            mujoco.mj_step(m, d)
-            out[k + 1] = d.qpos
-    finally:
-        mujoco.set_mjcb_passive(None)
-    return out
 
 
 @pytest.mark.parametrize("root", ["free", "clamped"])
@@ -48,6 +28,6 @@ def test_free_oscillation_matches_mujoco(root: str) -> None:
     q0[fm.drive_index] = 0.1
     dt, duration = 1e-3, 5.0
     tr = Simulator(fm, forces=forces, dt=dt).run(duration, q0=q0)
-    mj = _run_mujoco(fm, forces, q0, dt, len(tr.t) - 1)
+    mj = mujoco_trajectory(fm, forces, q0, dt, len(tr.t) - 1)
     assert np.max(np.abs(tr.q)) > 0.1  # it really moved
     np.testing.assert_allclose(tr.q, mj, atol=1e-9, rtol=0)
