@@ -100,3 +100,11 @@ def test_record_refuses_a_large_dt_and_keeps_the_file(tmp_path: Path, capsys) ->
     err = capsys.readouterr().err
     assert "dt = 0.03 s is too large" in err and "--allow-large-dt" in err and len(err.strip().splitlines()) == 1
     assert keep.read_bytes() == b"precious"
+
+
+def test_run_summary_counts_undefined_rows(tmp_path: Path, capsys) -> None:
+    f = tmp_path / "still.toml"
+    f.write_text('name = "still"\n[drive]\namplitude_deg = 0.0\nfrequency_hz = 1.9\n[schedule]\nforce_n = 55.0\n'
+                 '[run]\nduration_s = 2.0\n[outputs]\nfigures = false\nparquet = false\n')
+    assert main(["run", str(f), "--out", str(tmp_path / "out"), "--workers", "1"]) == 0
+    assert "0 failed, 1 with undefined metrics" in capsys.readouterr().out

@@ -77,9 +77,10 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
     if scenario.compare is None and head == "free" and len(scenario.frequencies_hz) >= 2 \
             and len(scenario.forces_n) >= 3:
         _ridge(scenario, result.rows, out, drive)
-    failed = sum(1 for r in result.rows if r["status"] != "ok")
-    click.echo(f"{len(result.rows)} rows ({result.n_ran} runs ran, {result.n_skipped} resumed, {failed} failed) "
-               f"-> {result.csv_path}")
+    undefined = sum(1 for r in result.rows if str(r["status"]).startswith("undefined"))
+    failed = sum(1 for r in result.rows if r["status"] != "ok") - undefined
+    click.echo(f"{len(result.rows)} rows ({result.n_ran} runs ran, {result.n_skipped} resumed, {failed} failed"
+               + (f", {undefined} with undefined metrics" if undefined else "") + f") -> {result.csv_path}")
     for p in figures:
         click.echo(f"figure: {p}")
     _record_extremes(scenario, result.rows, recordings)
