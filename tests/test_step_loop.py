@@ -114,7 +114,9 @@ CASES = ["free exact", "free exact switch", "clamped exact switch dry", "free se
 @pytest.mark.parametrize("name", CASES)
 def test_run_is_bitwise_the_old_loop(name: str) -> None:
     """Every recorded series and the preload first-loss times: equal to the last bit (see the
-    module docstring), recording every step and every 3rd."""
+    module docstring), recording every step and every 3rd; ``Simulator.run`` now goes through the
+    compiled batch loop, and only an exact drive's switch impulse (solved by a different
+    elimination there) differs, at rounding level (1e-12)."""
     for record_every in (1, 3):
         sim, x0 = _case(name)
         records, first_loss = _reference_run(sim, 0.12, x0, record_every)
@@ -123,7 +125,14 @@ def test_run_is_bitwise_the_old_loop(name: str) -> None:
         assert len(tr.t) == len(records)
         for series in SERIES:
             expected = np.array([r[series] for r in records])
-            np.testing.assert_array_equal(np.asarray(getattr(tr, series)), expected, err_msg=f"{name}: {series}")
+            actual = np.asarray(getattr(tr, series))
+            if "exact switch" in name:
+                # the exact drive's impulse at a switch solves M_oo dv = -M_od jump: LAPACK's LU
+                # in the reference loop, the compiled loop's own elimination here (rounding only)
+                np.testing.assert_allclose(actual, expected, rtol=1e-12, atol=1e-13 * (np.abs(expected).max() + 1e-300),
+                                           err_msg=f"{name}: {series}")
+            else:
+                np.testing.assert_array_equal(actual, expected, err_msg=f"{name}: {series}")
         np.testing.assert_array_equal(tr.preload_first_loss, first_loss)
         if "preload" in name:
             assert np.isfinite(first_loss).any()  # the case does exercise preload loss

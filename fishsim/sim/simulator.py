@@ -201,11 +201,83 @@ class Simulator:
         Raises:
             SimulationError: non-finite state, a module outside its valid angle range, or (if the
                 spec says so) a leg that lost its preload; names the time, module and quantity.
+
+        With the compiled backend (the default) and RK4 the run goes through the compiled loop of
+        :class:`fishsim.sim.batch.BatchSimulator` (a batch of one: the same steps, checks and
+        records; ``progress`` is then called for each record after every block of steps). Otherwise, and for a
+        command object that loop cannot evaluate, :meth:`run_python` runs it.
         """
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
         if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
             raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
+        batch = self._compiled_batch()
+        if batch is not None:
+            return self._run_compiled(batch, duration, x0, q0, v0, int(record_every), progress, stream_to, chunk_size)
+        return self.run_python(duration, x0=x0, q0=q0, v0=v0, record_every=record_every, progress=progress,
+                               stream_to=stream_to, chunk_size=chunk_size)
+
+    def _compiled_batch(self) -> Any:
+        """A one-fish :class:`~fishsim.sim.batch.BatchSimulator` over this dynamics, or None where
+        the compiled loop does not apply: the numpy backend, semi-implicit Euler, a dynamics that
+        is not a FishDynamics, or a command object the compiled loop cannot evaluate."""
+        dyn = self.dynamics
+        if self.integrator != "rk4" or not isinstance(dyn, FishDynamics) or getattr(dyn, "_kernel", None) is None:
+            return None
+        from fishsim.sim.batch import BatchSimulator
+
+        try:
+            return BatchSimulator.from_dynamics(dyn, self.dt)
+        except TypeError:  # e.g. a user's own schedule object: the Python loop calls it
+            return None
+
+    def _run_compiled(self, batch: Any, duration: float, x0: ArrayLike | None, q0: ArrayLike | None,
+                      v0: ArrayLike | None, record_every: int, progress: ProgressCallback | None,
+                      stream_to: str | Path | None, chunk_size: int) -> Trajectory | Path:
+        """:meth:`run` through the compiled loop (a batch of one; the same steps and records)."""
+        dyn = self.dynamics
+        if x0 is not None:
+            x = np.array(x0, dtype=float)
+            if x.shape != (dyn.n_state,):
+                raise ValueError(f"x0 must have shape ({dyn.n_state},), got {x.shape}")
+        else:
+            x = dyn.initial_state(q0, v0)  # validates q0 / v0 (and the first command) as before
+        batch.reset(x0=x[None])
+        status = batch.status[0]
+        if not status.ok:  # the initial state itself failed the checks
+            raise status.error
+        n_steps = max(int(round(duration / self.dt)), 1)
+        meta = dict(dt=self.dt, record_every=record_every, integrator=self.integrator)
+        if stream_to is None:
+            capacity = -(-n_steps // record_every) + 1
+            records = np.zeros((1, capacity, batch._rec_width))
+            batch._run_blocks(n_steps, record_every, records, progress, None, per_record=True)
+            status = batch.status[0]
+            if not status.ok:
+                raise status.error
+            from fishsim.sim.batch import trajectory_from_records
+
+            n = int(batch._state_i[0, batch._batch.S_RECORDS])
+            return trajectory_from_records(records[0, :n], batch._layout, dt=self.dt, record_every=record_every,
+                                           first_loss=batch._first_loss[0].copy())
+        from fishsim.sim.batch import series_from_records
+
+        recorder = TrajectoryRecorder(stream_to, chunk_size)
+        records = np.zeros((1, int(chunk_size), batch._rec_width))
+        batch._run_blocks(n_steps, record_every, records, progress,
+                          lambda k, rows: recorder.append_block(series_from_records(rows, batch._layout)),
+                          per_record=True)
+        status = batch.status[0]
+        if not status.ok:
+            raise status.error
+        return recorder.finish(**meta, preload_first_loss=batch._first_loss[0].copy())
+
+    def run_python(self, duration: float, *, x0: ArrayLike | None = None, q0: ArrayLike | None = None,
+                   v0: ArrayLike | None = None, record_every: int = 1, progress: ProgressCallback | None = None,
+                   stream_to: str | Path | None = None, chunk_size: int = 10_000) -> Trajectory | Path:
+        """:meth:`run` by the Python step loop around ``dynamics.derivative`` (the reference
+        loop: the numpy backend, semi-implicit Euler and schedules the compiled loop cannot
+        evaluate go this way; arguments as :meth:`run`)."""
         dyn = self.dynamics
         if x0 is None:
             x = dyn.initial_state(q0, v0)

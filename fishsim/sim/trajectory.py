@@ -135,6 +135,20 @@ class TrajectoryRecorder:
         if len(self._rows["t"]) >= self.chunk_size:
             self._flush()
 
+    def append_block(self, series: dict[str, NDArray]) -> None:
+        """Add a block of records at once: arrays (T, ...) for every key of :data:`SERIES`
+        (written as its own chunk when streaming)."""
+        self._flush()
+        n = int(np.asarray(series["t"]).shape[0])
+        if n == 0:
+            return
+        if self.directory is None:
+            self._chunks.append({name: np.asarray(series[name]) for name in SERIES})
+        else:
+            np.savez(self.directory / f"chunk_{self._n_chunks:06d}.npz", **{name: series[name] for name in SERIES})
+        self._n_chunks += 1
+        self.n_records += n
+
     def _flush(self) -> None:
         if not self._rows["t"]:
             return
