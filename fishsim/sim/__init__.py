@@ -4,9 +4,12 @@
   (``derivative(t, x) -> xdot``) so that a batched or compiled kernel can replace it.
 * :mod:`fishsim.sim.integrators`: fixed-step RK4 (default) and semi-implicit Euler.
 * :mod:`fishsim.sim.simulator`: :class:`Simulator`, the step loop with divergence checks.
+* :mod:`fishsim.sim.batch`: :class:`BatchSimulator`, K fish of one topology per compiled call
+  (whole runs, or n steps at a time for envs); ``Simulator.run`` is a batch of one.
 * :mod:`fishsim.sim.trajectory`: :class:`Trajectory` and streaming to disk.
 """
 
+from fishsim.sim.batch import BatchAdvance, BatchSimulator, BatchTrajectory, FishStatus
 from fishsim.sim.dynamics import ConstantCommand, Evaluation, FishDynamics
 from fishsim.sim.errors import SimulationError
 from fishsim.sim.integrators import INTEGRATORS, rk4_step, semi_implicit_euler_step
@@ -14,6 +17,10 @@ from fishsim.sim.simulator import Simulator
 from fishsim.sim.trajectory import SERIES, Trajectory, TrajectoryRecorder, load_trajectory
 
 __all__ = [
+    "BatchAdvance",
+    "BatchSimulator",
+    "BatchTrajectory",
+    "FishStatus",
     "ConstantCommand",
     "Evaluation",
     "FishDynamics",
