@@ -2,7 +2,8 @@
 executor interface (local processes by default) and the resumable results folder.
 
 A run's trajectory never leaves its worker: :func:`run_point` returns one flat row of
-metrics, so a sweep of hundreds of runs keeps memory flat. Results folder layout:
+metrics, so a sweep of hundreds of runs keeps memory flat. Each worker task is a batch of
+grid points (:func:`batch_size`) simulated in one compiled call (``fishsim.sim.BatchSimulator``). Results folder layout:
 
 * ``runs/run_NNNNN.json``: one finished run (its parameters and metrics), written as it
   finishes; ``--resume`` skips every run that has one;
@@ -30,7 +31,7 @@ import numpy as np
 from fishsim.experiments.metrics import MetricsError, compute_metrics
 from fishsim.scenario import Scenario, ScenarioError
 
-__all__ = ["RunPoint", "plan_runs", "run_point", "Executor", "SerialExecutor", "ProcessExecutor",
+__all__ = ["RunPoint", "plan_runs", "run_point", "run_points", "simulate_points", "batch_size", "Executor", "SerialExecutor", "ProcessExecutor",
            "run_sweep", "read_table", "SweepResult"]
 
 
@@ -114,6 +115,39 @@ def simulate_point(scenario: Scenario, point: RunPoint):
     return sim.run(scenario.run.duration_s, record_every=scenario.run.record_every)
 
 
+def simulate_points(scenario: Scenario, points: list[RunPoint]) -> list[Any]:
+    """Simulate several runs of the scenario in one compiled batch (``fishsim.sim.BatchSimulator``,
+    on this thread: sweep workers are already parallel); per point its Trajectory, or the
+    exception its single run would have raised. Falls back to one :func:`simulate_point` per run
+    where the batch does not apply (semi-implicit Euler, no compiled kernel)."""
+    from fishsim.sim import SimulationError
+
+    results: list[Any] = []
+    if scenario.run.integrator == "rk4" and len(points) > 1:
+        try:
+            from fishsim.sim import BatchSimulator
+
+            batch = BatchSimulator(scenario.fish.spec(), fluid=scenario.fluid.spec(),
+                                   drives=[scenario.drive.build(p.frequency_hz) for p in points],
+                                   forces=[_schedule(scenario, p) for p in points], dt=scenario.run.dt_s, threads=1)
+        except (ImportError, ValueError, TypeError):
+            batch = None
+        if batch is not None:
+            out = batch.run(scenario.run.duration_s, record_every=scenario.run.record_every)
+            return [out.trajectory(i) if out.status[i].ok else out.status[i].error for i in range(len(points))]
+    for point in points:
+        try:
+            results.append(simulate_point(scenario, point))
+        except SimulationError as exc:
+            results.append(exc)
+    return results
+
+
+def run_points(scenario: Scenario, points: list[RunPoint]) -> list[list[dict[str, Any]]]:
+    """:func:`run_point` for several points, simulated as one batch (:func:`simulate_points`)."""
+    return [_rows(scenario, point, tr) for point, tr in zip(points, simulate_points(scenario, points))]
+
+
 def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
     """Simulate one run and reduce it to metric rows (one per constant-frequency stretch).
 
@@ -122,12 +156,24 @@ def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
     """
     from fishsim.sim import SimulationError
 
+    try:
+        tr = simulate_point(scenario, point)
+    except SimulationError as exc:
+        tr = exc
+    return _rows(scenario, point, tr)
+
+
+def _rows(scenario: Scenario, point: RunPoint, tr: Any) -> list[dict[str, Any]]:
+    """The metric rows of one finished run (or its one failed row when ``tr`` is the run's error)."""
+    from fishsim.sim import SimulationError
+
     spec = scenario.fish.spec()
     fluid = scenario.fluid.spec()
     base = {"run": point.index, "frequency_hz": point.frequency_hz if point.frequency_hz is not None else math.nan,
             "force_n": point.force_n if point.force_n is not None else math.nan}
     try:
-        tr = simulate_point(scenario, point)
+        if isinstance(tr, Exception):
+            raise tr
         rows = []
         for k, (a, b) in enumerate(_segments(tr)):
             piece = tr if a == float(tr.t[0]) and b == float(tr.t[-1]) else _slice(tr, a, b)
@@ -189,13 +235,23 @@ class ProcessExecutor:
 
 
 class _Job:
-    """Picklable run_point bound to a scenario."""
+    """Picklable :func:`run_points` bound to a scenario: one batch of points -> [(point, rows)]."""
 
     def __init__(self, scenario: Scenario) -> None:
         self.scenario = scenario
 
-    def __call__(self, point: RunPoint) -> list[dict[str, Any]]:
-        return run_point(self.scenario, point)
+    def __call__(self, points: tuple[RunPoint, ...]) -> list[tuple[RunPoint, list[dict[str, Any]]]]:
+        return list(zip(points, run_points(self.scenario, list(points))))
+
+
+def batch_size(n_runs: int, workers: int) -> int:
+    """Runs per worker task: enough for the compiled batch to pay, small enough that every
+    worker gets several tasks (progress, load balance): ceil(n / (4 workers)), at most 8."""
+    return max(1, min(8, -(-n_runs // (4 * max(workers, 1)))))
+
+
+def _batches(points: list[RunPoint], size: int) -> list[tuple[RunPoint, ...]]:
+    return [tuple(points[i:i + size]) for i in range(0, len(points), size)]
 
 
 # ---------------------------------------------------------------------- results folder
@@ -277,18 +333,20 @@ def run_sweep(scenario: Scenario, out_dir: str | Path, *, executor: Executor | N
     header_written = partial.exists() and partial.stat().st_size > 0
     with partial.open("a", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=columns, restval="")
-        for point, rows in executor.map_unordered(_Job(scenario), todo):
-            tmp = runs_dir / f"run_{point.index:05d}.json.tmp"
-            tmp.write_text(json.dumps({"point": dataclasses.asdict(point), "rows": rows}, allow_nan=True))
-            os.replace(tmp, runs_dir / f"run_{point.index:05d}.json")
-            if not header_written:
-                writer.writeheader()
-                header_written = True
-            writer.writerows(rows)
-            fh.flush()
-            count += 1
-            if progress is not None:
-                progress(count, total)
+        size = batch_size(len(todo), getattr(executor, "workers", 1))
+        for _, finished in executor.map_unordered(_Job(scenario), _batches(todo, size)):
+            for point, rows in finished:
+                tmp = runs_dir / f"run_{point.index:05d}.json.tmp"
+                tmp.write_text(json.dumps({"point": dataclasses.asdict(point), "rows": rows}, allow_nan=True))
+                os.replace(tmp, runs_dir / f"run_{point.index:05d}.json")
+                if not header_written:
+                    writer.writeheader()
+                    header_written = True
+                writer.writerows(rows)
+                fh.flush()
+                count += 1
+                if progress is not None:
+                    progress(count, total)
 
     rows: list[dict[str, Any]] = []
     for point in points:
