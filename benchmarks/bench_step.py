@@ -17,6 +17,15 @@ Cases (simulated seconds per wall-clock second, median and min-max over repeats)
    (b) linear joint springs K(0) instead (no callback; Python still sets ctrl each step);
    (c) as (b) through ``mujoco.rollout`` (no Python per step at all: MuJoCo's own speed).
 3. Gymnasium Swimmer-v5 (dt = 0.04 s per env step), fixed random actions.
+4. Batches (``--batch``, default 64): ``fishsim.sim.BatchSimulator`` advancing that many copies of
+   the N = 4 fish (forces spread over the range, the same drive) in one compiled call, parallel
+   over the cores, recording every 10th step, aggregate simulated seconds per wall second;
+   against ``mujoco.rollout`` of as many copies of the MuJoCo fish (linear springs) on as many
+   threads (one MjData per core).
+
+The headline ratios (the targets of the batch-engine work): fishsim single fish (compiled,
+every 10th step recorded) / MuJoCo fish through ``mujoco.rollout``, and batch / rollout batch.
+``--json FILE`` writes every median and ratio for scripts.
 
 Step costs: one ``FishDynamics.derivative``, one ``evaluate`` (the record path), one ``rk4_step`` around
 ``derivative`` and (numba) the fused compiled ``FishDynamics.rk4_step`` that ``Simulator.run`` takes, in µs
@@ -195,6 +204,47 @@ def bench_mujoco(case: FishCase, duration: float, repeats: int) -> dict[str, lis
     return results
 
 
+def bench_batch(n_fish: int, duration: float, dt: float, repeats: int, threads: int) -> list[float]:
+    """Aggregate sim s / wall s of a BatchSimulator of n_fish default N = 4 fish."""
+    from fishsim.sim import BatchSimulator
+
+    case = FishCase(4, dt, ("numba",))
+    lo, hi = case.spec.force_range
+    forces = [float(f) for f in np.linspace(0.3 * (lo + hi), 0.7 * (lo + hi), n_fish)]
+    batch = BatchSimulator(case.fm, fluid=FluidSpec(), drives=[case.drive] * n_fish, forces=forces,
+                           dt=case.dt, threads=threads)
+    batch.run(0.02, record_every=10)  # compile or load the cached parallel loop
+    return _repeat(lambda: n_fish * duration / _timed(lambda: batch.run(duration, record_every=10)), repeats)
+
+
+def bench_mujoco_rollout_batch(n_fish: int, duration: float, dt: float, repeats: int, threads: int) -> list[float]:
+    """Aggregate sim s / wall s of mujoco.rollout of n_fish MuJoCo fish (linear springs) on threads."""
+    import mujoco
+    import mujoco.rollout
+
+    from fishsim.mjcf import fish_mjcf
+
+    case = FishCase(4, dt, ("numba",))
+    n_steps = max(int(round(duration / case.dt)), 1)
+    times = np.arange(1, n_steps + 1) * case.dt
+    reference = np.array([case.drive.reference(t).angle for t in times])
+    _, k_a, k_p, _ = case.spec.module_stack.torque_and_stiffness(np.zeros(4), case.forces)
+    model = mujoco.MjModel.from_xml_string(
+        fish_mjcf(case.fm, case.dt, fluid=True, drive_servo=SERVO_GAINS, linear_stiffness=k_a + k_p))
+    datas = [mujoco.MjData(model) for _ in range(threads)]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    state0 = np.empty(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, datas[0], state0, spec)
+    initial = np.tile(state0, (n_fish, 1))
+    control = np.tile(reference[None, :, None], (n_fish, 1, 1))
+
+    def rollout() -> float:
+        wall = _timed(lambda: mujoco.rollout.rollout(model, datas, initial, control))
+        return n_fish * n_steps * case.dt / wall
+
+    return _repeat(rollout, repeats)
+
+
 def bench_swimmer(n_steps: int, repeats: int) -> tuple[list[float], float]:
     """(env steps per wall s per repeat, env dt s)."""
     import gymnasium
@@ -226,7 +276,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--skip-peers", action="store_true", help="fishsim only (no MuJoCo / Gymnasium)")
     parser.add_argument("--backends", nargs="+", default=["numpy", "numba"], choices=["numpy", "numba"],
                         help="FishDynamics backends to time (default both)")
+    parser.add_argument("--batch", type=int, default=64, help="fish in the batch rows (default 64; 0 skips them)")
+    parser.add_argument("--threads", type=int, default=os.cpu_count() or 1,
+                        help="threads for the batch rows, both engines (default: all cores)")
+    parser.add_argument("--json", metavar="FILE", default=None, help="write the medians and ratios to FILE")
     args = parser.parse_args(argv)
+    summary: dict[str, float] = {}
     repeats = args.repeats or (3 if args.quick else 5)
     duration = 0.25 if args.quick else 1.0  # simulated s per fishsim repeat
     mj_duration = 1.0 if args.quick else 4.0
@@ -258,6 +313,12 @@ def main(argv: list[str] | None = None) -> None:
         print(f"  {'sim s / wall s':48s} {'median':>10s} [min..max]")
         for name, values in rows.items():
             print(f"  {name:48s} {_fmt(values)}")
+            summary[f"N={n}: {name} (sim s / wall s)"] = statistics.median(values)
+        if not args.skip_peers and "numba" in case.sims:
+            ratio = (statistics.median(rows["fishsim numba, record every 10th"])
+                     / statistics.median(rows["mujoco fish, linear springs, mujoco.rollout"]))
+            summary[f"N={n}: ratio fishsim single / mujoco.rollout"] = ratio
+            print(f"  ratio fishsim numba (every 10th) / MuJoCo fish through mujoco.rollout: {ratio:.3g}  (target >= 1)")
         for backend in case.sims:
             fish = statistics.median(rows[f"fishsim {backend}, record every 10th"])
             if not args.skip_peers:
@@ -270,12 +331,32 @@ def main(argv: list[str] | None = None) -> None:
         print(f"  {'cost per call, µs':48s} {'median':>10s} [min..max]   x bare crba+solve")
         for name, values in costs.items():
             print(f"  {name:48s} {_fmt(values)}   {statistics.median(values) / bare:8.2f}")
+            summary[f"N={n}: {name} (us)"] = statistics.median(values)
         for backend in case.sims:
             for label in ("every step", "every 10th"):
                 steps_per_s = statistics.median(rows[f"fishsim {backend}, record {label}"]) / case.dt
                 print(f"  Simulator.run per step ({backend}, record {label}): {1e6 / steps_per_s:.1f} µs")
         print()
+    if args.batch > 0 and "numba" in args.backends:
+        batch_duration = 0.25 if args.quick else 1.0
+        print(f"batch of {args.batch} fish (N = 4), {args.threads} threads, recording every 10th step:")
+        fish = bench_batch(args.batch, batch_duration, args.dt or 1e-3, repeats, args.threads)
+        print(f"  {'fishsim BatchSimulator, aggregate sim s / wall s':48s} {_fmt(fish)}")
+        summary[f"batch x{args.batch}: fishsim (aggregate sim s / wall s)"] = statistics.median(fish)
+        if not args.skip_peers:
+            mj = bench_mujoco_rollout_batch(args.batch, batch_duration, args.dt or 1e-3, repeats, args.threads)
+            print(f"  {'mujoco.rollout, aggregate sim s / wall s':48s} {_fmt(mj)}")
+            ratio = statistics.median(fish) / statistics.median(mj)
+            summary[f"batch x{args.batch}: mujoco.rollout (aggregate sim s / wall s)"] = statistics.median(mj)
+            summary[f"batch x{args.batch}: ratio fishsim / mujoco.rollout"] = ratio
+            print(f"  ratio fishsim batch / mujoco.rollout batch: {ratio:.3g}  (target >= 2)")
+        print()
     print(f"total benchmark time {time.perf_counter() - started:.1f} s")
+    if args.json:
+        import json
+
+        with open(args.json, "w") as fh:
+            json.dump(summary, fh, indent=2)
 
 
 if __name__ == "__main__":
