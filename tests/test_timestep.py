@@ -106,3 +106,15 @@ def test_refusals_name_dt_and_limit_and_the_override_works() -> None:
     with pytest.raises(TimeStepError, match="dt = 0.01 s"):
         StiffnessSchedulingEnv(control_period=0.1, dt=0.01)
     StiffnessSchedulingEnv(control_period=0.1, dt=0.01, allow_large_dt=True)
+
+
+def test_batch_simulator_applies_the_guard() -> None:
+    """The compiled batch (sweeps, envs) refuses the same steps: every fish with an exact angle
+    drive holds the drive joint; any other drive leaves it free (the faster bound)."""
+    from fishsim.sim import BatchSimulator
+
+    drives = [AngleDrive(0.3, 1.9), AngleDrive(0.3, 2.1)]
+    with pytest.raises(TimeStepError, match=r"dt = 0.009 s .* up to dt = 0.008714 s"):
+        BatchSimulator(FISH, fluid=FluidSpec(), drives=drives, forces=[50.0, 60.0], dt=9e-3)
+    batch = BatchSimulator(FISH, fluid=FluidSpec(), drives=drives, forces=[50.0, 60.0], dt=9e-3, allow_large_dt=True)
+    assert batch.time_step_limit.max_dt == pytest.approx(8.714e-3, rel=1e-3)

@@ -39,7 +39,7 @@ def test_table_schedule_out_of_range_is_refused_before_the_run(forces) -> None:
 
 
 @pytest.mark.parametrize("schedule", [
-    PiecewiseLinearForce([0.0, 1.0], [50.0, 400.0], 4),       # leaves the range at t = 0.144 s
+    PiecewiseLinearForce([0.0, 1.0], [50.0, 400.0], 4),  # its 400 N knot: refused before the first step
     FrequencyFunctionForce(lambda f: -50.0, 4),              # a schedule object returning -50 N
 ])
 def test_schedule_objects_are_range_checked_at_run_time(schedule) -> None:

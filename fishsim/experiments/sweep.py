@@ -130,7 +130,8 @@ def simulate_points(scenario: Scenario, points: list[RunPoint]) -> list[Any]:
 
             batch = BatchSimulator(scenario.fish.spec(), fluid=scenario.fluid.spec(),
                                    drives=[scenario.drive.build(p.frequency_hz) for p in points],
-                                   forces=[_schedule(scenario, p) for p in points], dt=scenario.run.dt_s, threads=1)
+                                   forces=[_schedule(scenario, p) for p in points], dt=scenario.run.dt_s, threads=1,
+                                   allow_large_dt=scenario.run.allow_large_dt)
         except (ImportError, ValueError, TypeError):
             batch = None
         if batch is not None:

@@ -27,6 +27,7 @@ from fishsim.schedule.actuators import (
     RK4_REAL_STABILITY_LIMIT,
     ActuatorBank,
     LinearDriverSpec,
+    check_command_range,
     validate_schedule,
 )
 from fishsim.schedule.base import ActuatorRangeError, ForceSchedule, ScheduleError
@@ -48,5 +49,6 @@ __all__ = [
     "LinearDriverSpec",
     "ActuatorBank",
     "validate_schedule",
+    "check_command_range",
     "RK4_REAL_STABILITY_LIMIT",
 ]

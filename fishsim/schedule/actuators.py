@@ -313,6 +313,33 @@ class ActuatorBank:
 
 
 # ---------------------------------------------------------------------------- run checks
+def check_command_range(values: ArrayLike, times: ArrayLike, force_min: ArrayLike, force_max: ArrayLike) -> None:
+    """Refuse tabulated commands outside the drivers' range, before a run.
+
+    Args:
+        values: (Q, N, 2) commanded forces, N, at ``times`` (Q,) s: the knots of a piecewise-linear
+            schedule (linear between knots and held outside them, so its range is the knots'
+            range) or the values of each constant-frequency segment of a frequency schedule.
+        force_min, force_max: the range, N (scalars or (N, 2)).
+
+    Raises:
+        ScheduleError: a non-finite value (naming module, leg and time).
+        ActuatorRangeError: the first value outside the range (naming module, leg and time).
+    """
+    v = np.asarray(values, dtype=float)
+    lo = np.broadcast_to(np.asarray(force_min, dtype=float), v.shape[1:])
+    hi = np.broadcast_to(np.asarray(force_max, dtype=float), v.shape[1:])
+    ok = (v >= lo) & (v <= hi)  # False for NaN as well
+    if ok.all():
+        return
+    k, j, i = _first_bad(~ok)
+    t = float(np.asarray(times, dtype=float)[k])
+    if not math.isfinite(v[k, j, i]):
+        raise ScheduleError(f"commanded internal force for module {j + 1} leg {i + 1} at t = {t:.6g} s must be "
+                            f"finite, got {v[k, j, i]}")
+    raise ActuatorRangeError(j + 1, i + 1, float(v[k, j, i]), float(lo[j, i]), float(hi[j, i]), t)
+
+
 def validate_schedule(
     schedule: ForceSchedule,
     times: ArrayLike,

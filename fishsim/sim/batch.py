@@ -41,10 +41,12 @@ from fishsim.schedule import (
     FrequencyForce,
     FrequencyFunctionForce,
     PiecewiseLinearForce,
+    check_command_range,
 )
 from fishsim.schedule.base import ScheduleError
 from fishsim.sim.dynamics import ConstantCommand, FishDynamics
 from fishsim.sim.errors import SimulationError
+from fishsim.sim.timestep import check_time_step
 from fishsim.sim.trajectory import SERIES, Trajectory
 
 __all__ = ["BatchSimulator", "BatchTrajectory", "BatchAdvance", "FishStatus", "PreloadPolicy"]
@@ -235,15 +237,19 @@ class BatchSimulator:
         preload: :data:`PreloadPolicy`.
         threads: numba threads for the batch (None: numba's default, all cores). Results do
             not depend on it.
+        allow_large_dt: run even with a dt the time-step guard refuses
+            (:func:`fishsim.sim.timestep.check_time_step`; results untrustworthy).
 
     Raises:
         ValueError / TypeError: mismatched lengths, an unsupported command kind, a constant
             force outside the fish's actuator range (naming fish, module and leg).
+        fishsim.sim.timestep.TimeStepError: dt outside RK4's accuracy region for this fish.
+        ActuatorRangeError: a schedule's knot or segment value outside the drivers' range.
     """
 
     def __init__(self, fish: FishSpec | FishModel, *, fluid: Any = None, drives: Sequence[Drive | None],
                  forces: Sequence[Any] | None = None, dt: float = 1e-3, actuators: ActuatorBank | None = None,
-                 preload: PreloadPolicy = "spec", threads: int | None = None) -> None:
+                 preload: PreloadPolicy = "spec", threads: int | None = None, allow_large_dt: bool = False) -> None:
         if isinstance(drives, (TorqueDrive, AngleDrive)) or drives is None:
             raise TypeError("drives must be a sequence with one drive (or None) per fish")
         drives = list(drives)
@@ -257,6 +263,11 @@ class BatchSimulator:
         fish_model = fish if isinstance(fish, FishModel) else build_model(fish)
         template = FishDynamics(fish_model, fluid=fluid, actuators=actuators, backend="numba")
         self._init(template, drives, forces, dt, actuators, preload, threads)
+        # the time-step guard for the stiffest body any fish may reach (the top of the force
+        # range); the drive joint counts as held only if every fish has an exact angle drive
+        held = all(isinstance(d, AngleDrive) and d.is_constraint for d in drives)
+        self.time_step_limit = check_time_step(self.dt, fish_model, fluid, drive=drives[0] if held else None,
+                                               actuators=actuators, allow_large_dt=bool(allow_large_dt))
 
     @classmethod
     def from_dynamics(cls, dynamics: FishDynamics, dt: float, *, preload: PreloadPolicy = "spec") -> BatchSimulator:
@@ -424,6 +435,7 @@ class BatchSimulator:
             values = np.asarray(entry.forces if isinstance(entry, ConstantCommand) else entry.force, dtype=float)
             return sm.SCHEDULE_CONSTANT, np.zeros(1), np.broadcast_to(values, (n_mod, 2))[None].copy()
         if isinstance(entry, PiecewiseLinearForce):
+            self._check_range(k, entry.times, entry.forces)
             return sm.SCHEDULE_TIME, np.asarray(entry.times, dtype=float), np.asarray(entry.forces, dtype=float)
         if isinstance(entry, (FrequencyForce, FrequencyFunctionForce)):
             drive = self._drives[k]
@@ -435,6 +447,7 @@ class BatchSimulator:
             if values.shape[1:] != (n_mod, 2):
                 raise ValueError(f"fish {k}: the schedule gives commands of shape {values.shape[1:]}, "
                                  f"expected (N, 2) = ({n_mod}, 2)")
+            self._check_range(k, times, values)
             return sm.SCHEDULE_SEGMENT, np.asarray(times, dtype=float), values
         if entry is None or isinstance(entry, (int, float, np.integer, np.floating, np.ndarray, list, tuple)):
             if isinstance(entry, bool):
@@ -447,6 +460,13 @@ class BatchSimulator:
             return sm.SCHEDULE_CONSTANT, np.zeros(1), np.array(command.forces)[None]
         raise TypeError(f"fish {k}: the compiled batch cannot evaluate a {type(entry).__name__} command; "
                         f"use one of: {', '.join(_SUPPORTED)}")
+
+    def _check_range(self, k: int, times: Any, values: Any) -> None:
+        """With ideal drivers, a schedule's values (its knots, or its value per frequency segment)
+        inside the fish's force_range, before the run: the compiled loop checks only an
+        ActuatorBank's range (per fish, at run time)."""
+        if self.actuators is None:
+            check_command_range(values, times, *self.dynamics.spec.force_range)
 
     # ------------------------------------------------------------------ state
     @property
