@@ -44,3 +44,12 @@ def test_actions_must_be_real_numbers(action) -> None:
     env.reset(seed=0)
     with pytest.raises(ValueError, match=r"action must be real numbers in \[-1, 1\] \(not complex or boolean\)"):
         env.step(action)
+
+
+def test_close_after_a_worker_died_stops_the_others() -> None:
+    vec = gym.make_vec(ENV_ID, num_envs=2, episode_duration=0.3)
+    vec.reset(seed=0)
+    os.kill(vec.unwrapped.processes[0].pid, signal.SIGKILL)
+    time.sleep(0.2)
+    vec.close()  # on main: BrokenPipeError, and worker 1 kept running
+    assert not any(p.is_alive() for p in vec.unwrapped.processes)
