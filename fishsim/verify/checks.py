@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
+from matplotlib.ticker import NullFormatter
 
 from fishsim.body import build_model, default_fish
 from fishsim.hydro import FluidSpec
@@ -214,6 +215,7 @@ def check_lighthill(quick: bool, out: Path) -> CheckResult:
     ax = fig.add_subplot()
     ax.loglog(amplitudes, [abs(wave.mean_tail_force(a, 0.5)[0] / wave.thrust_1960(a, 0.5) - 1) for a in amplitudes],
               "o-")
+    ax.xaxis.set_minor_formatter(NullFormatter())  # the minor log labels overlap
     ax.set_xlabel("tail amplitude a_L (m)")
     ax.set_ylabel("|T / T_1960 - 1|")
     ax.set_title("Large-amplitude tail force -> Lighthill 1960 (U = 0.5 m/s)")
