@@ -30,6 +30,7 @@ from scipy.optimize import brentq
 
 from envs.stiffness_scheduling import ControlPeriod, StiffnessSchedulingEnv
 from fishsim.raprpm import ModuleGeometry
+from fishsim.schedule.base import holds_bool
 
 __all__ = ["SteeringEnv", "bias_angle", "wrap_angle", "random_target_profile"]
 
@@ -149,14 +150,15 @@ class SteeringEnv(StiffnessSchedulingEnv):
                  target_range: float = math.pi / 2, drive_ramp_time: float = 1.0, observation_noise: float | ArrayLike = 0.0,
                  reset_noise_scale: float = 0.01, initial_action: float = 0.0, driver=None,
                  terminate_on_preload_loss: bool = True, render_mode: str | None = None, rerun_path: Any = None,
-                 rerun_rate_hz: float = 50.0) -> None:
+                 rerun_rate_hz: float = 50.0, allow_large_dt: bool = False) -> None:
         super().__init__(fish=fish, fluid=fluid, drive_amplitude=drive_amplitude, frequency_profile=frequency_profile,
                          frequency_band=frequency_band, switch_interval=switch_interval,
                          control_period=control_period, dt=dt, episode_duration=episode_duration,
                          forward_reward_weight=forward_reward_weight, power_cost_weight=power_cost_weight,
                          observation_noise=0.0, reset_noise_scale=reset_noise_scale, initial_action=initial_action,
                          driver=driver, terminate_on_preload_loss=terminate_on_preload_loss,
-                         render_mode=render_mode, rerun_path=rerun_path, rerun_rate_hz=rerun_rate_hz)
+                         render_mode=render_mode, rerun_path=rerun_path, rerun_rate_hz=rerun_rate_hz,
+                         allow_large_dt=allow_large_dt)
         # EzPickle: the steering arguments, so copies and sub-process envs get them too
         self._ezpickle_args = ()
         self._ezpickle_kwargs = dict(
@@ -168,7 +170,7 @@ class SteeringEnv(StiffnessSchedulingEnv):
             observation_noise=observation_noise,
             reset_noise_scale=reset_noise_scale, initial_action=initial_action, driver=driver,
             terminate_on_preload_loss=terminate_on_preload_loss, render_mode=render_mode, rerun_path=rerun_path,
-            rerun_rate_hz=rerun_rate_hz)
+            rerun_rate_hz=rerun_rate_hz, allow_large_dt=allow_large_dt)
         rng_d = float(differential_range) if isinstance(differential_range, (int, float)) else math.nan
         if isinstance(differential_range, bool) or not (math.isfinite(rng_d) and rng_d > 0):
             raise ValueError(f"differential_range must be a finite number > 0 N, got {differential_range!r}")
@@ -236,6 +238,11 @@ class SteeringEnv(StiffnessSchedulingEnv):
 
     def _check_action(self, action: ArrayLike) -> NDArray[np.float64]:
         n = self.n_modules
+        raw = np.asarray(action) if not isinstance(action, str) else None
+        # as v0: complex values and booleans are refused, only real numbers are actions
+        if raw is not None and (np.iscomplexobj(raw) or holds_bool(action) or holds_bool(raw)
+                                or (raw.dtype == object and any(isinstance(v, complex) for v in raw.flat))):
+            raise ValueError(f"action must be real numbers in [-1, 1] (not complex or boolean), got {action!r}")
         try:
             a = np.asarray(action, dtype=float)
         except (TypeError, ValueError):

@@ -36,9 +36,12 @@ def register_envs() -> None:
     """Register the fishsim environments with Gymnasium (idempotent)."""
     # the envs truncate themselves at episode_duration, so no TimeLimit (max_episode_steps) here
     if STIFFNESS_SCHEDULING_ID not in registry:
-        register(id=STIFFNESS_SCHEDULING_ID, entry_point="envs.stiffness_scheduling:StiffnessSchedulingEnv")
+        # the vector entry point (make_vec's default mode) reports a dead worker by its index
+        register(id=STIFFNESS_SCHEDULING_ID, entry_point="envs.stiffness_scheduling:StiffnessSchedulingEnv",
+                 vector_entry_point="envs.vector:make_vector_env")
     if STIFFNESS_SCHEDULING_V1_ID not in registry:
         register(id=STIFFNESS_SCHEDULING_V1_ID, entry_point="envs.stiffness_scheduling:StiffnessSchedulingEnv",
-                 kwargs=dict(STIFFNESS_SCHEDULING_V1_KWARGS))
+                 vector_entry_point="envs.vector:make_vector_env", kwargs=dict(STIFFNESS_SCHEDULING_V1_KWARGS))
     if STEERING_ID not in registry:
-        register(id=STEERING_ID, entry_point="envs.steering:SteeringEnv")
+        register(id=STEERING_ID, entry_point="envs.steering:SteeringEnv",
+                 vector_entry_point="envs.vector:make_steering_vector_env")
