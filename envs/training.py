@@ -5,8 +5,9 @@
 Why SB3 and not a hand-written PPO: the vector env is consumed through
 :class:`envs.vec_adapter.GymnasiumVecEnv`, a thin translation of the plain
 ``gymnasium.vector.VectorEnv`` API, so any Gymnasium vector env plugs in: ``make_vec`` "async"
-(one process per env) today, the native ``vector_entry_point`` env when the id registers one
-(it is picked automatically; it must accept ``autoreset_mode=AutoresetMode.SAME_STEP``).
+(one process per env), or the id's ``vector_entry_point`` when it registers one (picked
+automatically; today :mod:`envs.vector`'s worker processes, later a compiled batch env; it
+must accept ``autoreset_mode=AutoresetMode.SAME_STEP``).
 ``benchmarks/bench_train.py`` measures what the adapter and PPO's update cost against the
 env's own stepping.
 
