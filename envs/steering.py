@@ -21,6 +21,7 @@ fish starts heading +x).
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -32,7 +33,17 @@ from envs.stiffness_scheduling import ControlPeriod, StiffnessSchedulingEnv
 from fishsim.raprpm import ModuleGeometry
 from fishsim.schedule.base import holds_bool
 
-__all__ = ["SteeringEnv", "bias_angle", "wrap_angle", "random_target_profile"]
+__all__ = ["SteeringEnv", "TargetProfile", "bias_angle", "wrap_angle", "random_target_profile"]
+
+
+@dataclass(frozen=True)
+class TargetProfile:
+    """An episode's piecewise-constant target heading: ``headings[k]`` (rad, world frame,
+    counter-clockwise positive) from ``times[k]`` (s) on. One object in ``info`` (not two arrays)
+    because episodes differ in their number of targets and vector envs stack array infos."""
+
+    times: tuple[float, ...]
+    headings: tuple[float, ...]
 
 
 def wrap_angle(angle: ArrayLike) -> NDArray[np.float64] | float:
@@ -121,8 +132,8 @@ class SteeringEnv(StiffnessSchedulingEnv):
     ## Info
     v0's keys, plus ``heading`` (the head's yaw averaged over the last drive period, rad, world
     frame, counter-clockwise positive, continuous: not wrapped; :attr:`heading` says why), ``target_heading`` (rad, same frame), ``heading_error``
-    (wrap(target - heading) in [-pi, pi), rad), ``target_switch_times`` and ``target_headings``
-    (reset only: the episode's target profile, s and rad), and on ``step``
+    (wrap(target - heading) in [-pi, pi), rad), ``target_profile`` (reset only: the episode's
+    :class:`TargetProfile`), and on ``step``
     ``speed_along_target`` (m/s) and ``force_differential_command`` ((N,) N, after clipping);
     ``force_command`` is the common force (N,) N.
 
@@ -312,8 +323,7 @@ class SteeringEnv(StiffnessSchedulingEnv):
         obs = self._observation()  # with this episode's target
         info = self._info("", "")
         info["frequency_profile"] = self._profile
-        info["target_switch_times"] = times.copy()
-        info["target_headings"] = targets.copy()
+        info["target_profile"] = TargetProfile(tuple(float(t) for t in times), tuple(float(h) for h in targets))
         return obs, info
 
     def _simulate_control_period(self) -> ControlPeriod:

@@ -425,8 +425,10 @@ def train(config: TrainConfig, out_dir: str | os.PathLike, *, progress: bool = T
     venv.seed(config.seed)
     try:
         model.learn(total_timesteps=config.timesteps, callback=Hooks())
-    finally:
-        norm.close()
+    except BaseException:
+        venv.close(terminate=True)  # a plain close would wait for a reply the failed call never got
+        raise
+    norm.close()
     wall = time.perf_counter() - started
     steps = int(model.num_timesteps)
     if not evals or evals[-1][0] != steps:

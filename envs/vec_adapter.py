@@ -116,7 +116,14 @@ class GymnasiumVecEnv(VecEnv):
                 self._started[i] = now
         return obs, reward, dones, out
 
-    def close(self) -> None:
+    def close(self, terminate: bool = False) -> None:
+        """Close the vector env; ``terminate`` stops worker processes without waiting for them."""
+        if terminate:
+            try:
+                self.venv.close(terminate=True)
+                return
+            except TypeError:  # a vector env whose close takes no arguments
+                pass
         self.venv.close()
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:

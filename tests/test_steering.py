@@ -221,3 +221,17 @@ def test_cli_evaluate_steering_json(capsys) -> None:
     assert main(["evaluate", "--env", ENV_ID, "--policy", "fixed"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("fishsim: error:") and "heading, straight" in err and err.count("\n") == 1
+
+
+def test_steering_vector_env_with_episodes_of_different_target_counts() -> None:
+    """make_vec of Steering-v0 (its vector entry point): sub-envs whose episodes have different
+    numbers of targets still reset and step; info["target_profile"] is one TargetProfile per env."""
+    from envs.steering import TargetProfile
+
+    vec = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="sync", episode_duration=30.0)
+    _, info = vec.reset(seed=[0, 3])
+    profiles = info["target_profile"]
+    assert all(isinstance(p, TargetProfile) for p in profiles)
+    assert len({len(p.times) for p in profiles}) > 1, [p.times for p in profiles]
+    vec.step(np.zeros((2, 8), dtype=np.float32))
+    vec.close()
