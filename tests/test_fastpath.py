@@ -130,6 +130,7 @@ def test_kernel_kinematics_and_mass_against_pinocchio(root: str) -> None:
     for x in _random_states(reference, np.random.default_rng(11), 5):
         q, v = x[reference.q_slice], x[reference.v_slice]
         fast.derivative(0.0, x)
+        kernel.terms(x, np.empty(fast.n_state))  # also M, H and the dense Jacobians (not on the hot path)
         reference._segment_kinematics(q, v)
         for name, a, b in (("pos", reference._pos, kernel.pos), ("rot", reference._rot, kernel.rot),
                            ("jac", reference._jac, kernel.jac), ("drift", reference._drift, kernel.drift)):
