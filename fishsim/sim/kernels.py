@@ -50,6 +50,7 @@ from fishsim.sim.compiled.physics import (
     fish_physics,
     fish_physics_packed,
     fish_terms_packed,
+    unowned,
 )
 
 __all__ = ["PlanarChain", "FishKernel", "fish_kernel", "fish_physics", "fish_physics_packed",
@@ -96,6 +97,10 @@ def rk4_packed(x, h, k1, have_k1, stage_drive, stage_forces, servo, ints, floats
     copied to ``leg_force_1`` (N, 2)). ``work`` (4, n) is scratch. Writes out (n,) = x(t + h);
     False if any stage's Cholesky solve failed (the caller then takes the general path).
     """
+    # views without a memory owner: no reference counting through the four stages
+    x, k1, stage_drive, stage_forces, servo = unowned(x), unowned(k1), unowned(stage_drive), unowned(stage_forces), unowned(servo)
+    ints, floats, buffer, drive, forces = unowned(ints), unowned(floats), unowned(buffer), unowned(drive), unowned(forces)
+    module_out, work, out, leg_force_1 = unowned(module_out), unowned(work), unowned(out), unowned(leg_force_1)
     n = x.shape[0]
     k2 = work[0]
     k3 = work[1]
@@ -271,7 +276,7 @@ class FishKernel:
                   "rot": (n_frames, 2, 2), "jac": (n_frames, 3, nv), "drift": (n_frames, 3),
                   "twist": (n_frames, 3), "mats": (3, nv, nv), "vecs": (3, nv), "seg_wrench": (n_seg, 3),
                   "tail_world": (2,), "module_out": (n_mod, 6), "scalars": (5,), "inertia": (2, nj, 6),
-                  "joint_wrench": (2, nj, 3), "motion": (nj, 3), "solve_work": (nv + 4, nv)}
+                  "joint_wrench": (2, nj, 3), "motion": (nj, 3), "solve_work": (nv + 4, nv), "joint_trig": (2, nv)}
         assert tuple(shapes) == BUFFER_PIECES
         buffer, buffer_offsets, views = _pack({k: np.zeros(v) for k, v in shapes.items()}, np.float64)
         header = np.zeros(_OFFSETS, dtype=np.int64)

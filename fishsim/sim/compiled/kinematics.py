@@ -23,9 +23,11 @@ JOINT_STATE_COLUMNS = 10
 
 
 @njit(cache=True)
-def joint_kinematics(q, v, joint_int, joint_float, state):
+def joint_kinematics(q, v, joint_int, joint_float, state, trig):
     """state (nj, 10) per joint (see TH..SIN) from q, v (nv,); joint_int (nj, 3) = (kind, parent,
-    v index), joint_float[:, 0:2] the joint placement in its parent's frame, m. Row 0 the universe."""
+    v index), joint_float[:, 0:2] the joint placement in its parent's frame, m. Row 0 the universe.
+    trig (2, nv): cos q, sin q at every revolute joint's v index (the legs reuse them); a joint's
+    world rotation is its parent's composed with them (one sincos per revolute joint)."""
     n = joint_int.shape[0]
     for c in range(JOINT_STATE_COLUMNS):
         state[0, c] = 0.0
@@ -58,11 +60,13 @@ def joint_kinematics(q, v, joint_int, joint_float, state):
         state[j, AX] = state[parent, AX] - om * (ddy + uy)
         state[j, AY] = state[parent, AY] + om * (ddx + ux)
         if kind == JOINT_RZ:
-            th = state[parent, TH] + q[iv]
-            state[j, TH] = th
+            cq, sq = math.cos(q[iv]), math.sin(q[iv])
+            trig[0, iv] = cq
+            trig[1, iv] = sq
+            state[j, TH] = state[parent, TH] + q[iv]
             state[j, OM] = om + v[iv]
-            state[j, COS] = math.cos(th)
-            state[j, SIN] = math.sin(th)
+            state[j, COS] = cp * cq - sp * sq
+            state[j, SIN] = sp * cq + cp * sq
         else:
             state[j, TH] = state[parent, TH]
             state[j, OM] = om

@@ -21,7 +21,7 @@ Buffers (float64, see :data:`BUFFER_PIECES` and ``FishKernel``): inputs ``forces
 (F, 3) and ``drift`` (F, 3) of the frames, ``mats`` = (M, H, M + H) (nv, nv) each and ``vecs`` =
 (rhs, nle, fluid force) (nv,) each, ``seg_wrench`` (S, 3), ``tail_world`` (2,), ``module_out``
 (N, 6), ``scalars`` (5,); scratch ``inertia`` (2, nj, 6), ``joint_wrench`` (2, nj, 3),
-``motion`` (nj, 3), ``solve_work`` (nv + 4, nv). The hot path (:func:`fish_physics_packed`)
+``motion`` (nj, 3), ``solve_work`` (nv + 4, nv), ``joint_trig`` (2, nv) (cos q, sin q). The hot path (:func:`fish_physics_packed`)
 fills M + H only (``mats[2]``) and leaves ``mats[0]``, ``mats[1]`` and the dense frame
 Jacobians ``jac`` (F, 3, nv) alone; :func:`fish_terms_packed` (diagnostics, tests) fills them
 too, with the same derivative.
@@ -65,14 +65,14 @@ FLOAT_PIECES = ("joint_float", "frame_offset", "module_const", "hydro_seg", "gau
                 "hydro_scalar")
 BUFFER_PIECES = ("forces", "drive", "joint_state", "pos", "rot", "jac", "drift", "twist", "mats", "vecs",
                  "seg_wrench", "tail_world", "module_out", "scalars", "inertia", "joint_wrench", "motion",
-                 "solve_work")
+                 "solve_work", "joint_trig")
 
 
 @njit(cache=True)
 def fish_physics(x, forces, drive, layout, joint_int, joint_float, frame_joint, frame_offset, module_index,
                  module_const, hydro_seg, gauss_nodes, gauss_weights, hydro_scalar, xdot, joint_state, pos, rot,
                  twist, drift, mats, vecs, seg_wrench, tail_world, module_out, scalars, inertia, joint_wrench,
-                 motion, solve_work, split):
+                 motion, solve_work, joint_trig, split):
     """The derivative of FishDynamics (see the module docstring); xdot[:nq + nv] is written (the
     force rates are the caller's). ``split``: also fill M and H separately (mats[0], mats[1]).
     Returns True if the Cholesky solve succeeded (else mats[2], vecs[0] hold the system for LU)."""
@@ -92,7 +92,7 @@ def fish_physics(x, forces, drive, layout, joint_int, joint_float, frame_joint, 
         v[d] = drive[_D_RATE]
 
     # ---- 1. kinematics
-    joint_kinematics(q, v, joint_int, joint_float, joint_state)
+    joint_kinematics(q, v, joint_int, joint_float, joint_state, joint_trig)
     ref_x, ref_y = reference_point(layout[_REF_JOINT], joint_state)
     joint_motion(joint_int, joint_state, ref_x, ref_y, motion)
     frame_kinematics(frame_joint, frame_offset, joint_state, pos, rot, twist, drift)
@@ -184,7 +184,7 @@ def fish_physics(x, forces, drive, layout, joint_int, joint_float, frame_joint, 
     # ---- 4. module torques, drive, solve (M + H) vdot = rhs
     for i in range(nv):
         rhs[i] = -nle[i]
-    spring = module_torques(q, v, module_index, module_const, forces, module_out, rhs)
+    spring = module_torques(joint_trig[0], joint_trig[1], v, module_index, module_const, forces, module_out, rhs)
     for i in range(nv):
         rhs[i] += fluid[i]
     vdot = xdot[nq:nq + nv]
@@ -233,26 +233,38 @@ def fish_physics(x, forces, drive, layout, joint_int, joint_float, frame_joint, 
 # than the whole kinematics at N = 4), and no ``reshape`` (~40 ns a call). The flat arrays are
 # the caller's and outlive the call.
 @intrinsic
-def _void_pointer(typingctx, address):
-    """The integer ``address`` as a void pointer (for ``numba.carray``)."""
+def _element_pointer(typingctx, array, start):
+    """A void pointer to array's element ``start`` (flat, C order), for ``numba.carray``; unlike
+    ``array.ctypes.data`` it takes no reference on the array's memory owner."""
+    if not isinstance(array, types.Array) or array.layout != "C":
+        return None  # a typing error: only C-contiguous arrays have their elements in flat order
+
     def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], cgutils.voidptr_t)
-    return types.voidptr(address), codegen
+        flat = context.make_array(signature.args[0])(context, builder, value=args[0])
+        return builder.bitcast(builder.gep(flat.data, [args[1]]), cgutils.voidptr_t)
+    return types.voidptr(array, start), codegen
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
+def unowned(array):
+    """The C-contiguous ``array`` as a view without a memory owner (no reference counting when it
+    is passed on; the caller keeps the array alive)."""
+    return carray(_element_pointer(array, 0), array.shape, array.dtype)
+
+
+@njit(cache=True, inline="always")
 def _view1(flat, start, n0):
-    return carray(_void_pointer(flat.ctypes.data + start * flat.itemsize), (n0,), flat.dtype)
+    return carray(_element_pointer(flat, start), (n0,), flat.dtype)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _view2(flat, start, n0, n1):
-    return carray(_void_pointer(flat.ctypes.data + start * flat.itemsize), (n0, n1), flat.dtype)
+    return carray(_element_pointer(flat, start), (n0, n1), flat.dtype)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _view3(flat, start, n0, n1, n2):
-    return carray(_void_pointer(flat.ctypes.data + start * flat.itemsize), (n0, n1, n2), flat.dtype)
+    return carray(_element_pointer(flat, start), (n0, n1, n2), flat.dtype)
 
 
 @njit(cache=True)
@@ -295,10 +307,11 @@ def _physics_on_packed(x, ints, floats, buffer, xdot, split):
     joint_wrench = _view3(b, ints[o + 15], 2, nj, 3)
     motion = _view2(b, ints[o + 16], nj, 3)
     solve_work = _view2(b, ints[o + 17], nv + 4, nv)
+    joint_trig = _view2(b, ints[o + 18], 2, nv)
     ok = fish_physics(x, forces, drive, _view1(ints, 0, _OFFSETS), joint_int, joint_float, frame_joint, frame_offset,
                       module_index, module_const, hydro_seg, gauss_nodes, gauss_weights, hydro_scalar, xdot,
                       joint_state, pos, rot, twist, drift, mats, vecs, seg_wrench, tail_world, module_out, scalars,
-                      inertia, joint_wrench, motion, solve_work, split)
+                      inertia, joint_wrench, motion, solve_work, joint_trig, split)
     if split:
         jac = _view3(b, ints[o + 5], n_frames, 3, nv)
         frame_jacobians(frame_joint, joint_int, joint_state, pos, rot, jac)
@@ -309,11 +322,11 @@ def _physics_on_packed(x, ints, floats, buffer, xdot, split):
 def fish_physics_packed(x, ints, floats, buffer, xdot):
     """:func:`fish_physics` on the packed arrays built by ``FishKernel`` (the hot path: M + H only,
     no dense Jacobians); False if the Cholesky solve failed."""
-    return _physics_on_packed(x, ints, floats, buffer, xdot, False)
+    return _physics_on_packed(unowned(x), unowned(ints), unowned(floats), unowned(buffer), unowned(xdot), False)
 
 
 @njit(cache=True)
 def fish_terms_packed(x, ints, floats, buffer, xdot):
     """As :func:`fish_physics_packed` (the same derivative), and also M (mats[0]), H (mats[1]) and
     the dense LOCAL frame Jacobians (jac): for diagnostics and tests."""
-    return _physics_on_packed(x, ints, floats, buffer, xdot, True)
+    return _physics_on_packed(unowned(x), unowned(ints), unowned(floats), unowned(buffer), unowned(xdot), True)

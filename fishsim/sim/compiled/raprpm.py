@@ -10,8 +10,8 @@ from numba import njit
 
 
 @njit(cache=True)
-def module_torques(q, v, module_index, module_const, forces, module_out, rhs):
-    """rhs[module joint] += tau - c qdot for every module; module_out (N, 6) = (tau, K_a, K_p, F_1,
+def module_torques(cos_q, sin_q, v, module_index, module_const, forces, module_out, rhs):
+    """rhs[module joint] += tau - c qdot for every module at the joint angles' cos_q, sin_q (nv,); module_out (N, 6) = (tau, K_a, K_p, F_1,
     F_2, 0); returns the legs' spring energy for the actual forces held fixed, J.
 
     module_const (N, 2, 7) per leg: (p, q, r^2, k', k' |l_0|-term, rest length, damping) as
@@ -19,7 +19,7 @@ def module_torques(q, v, module_index, module_const, forces, module_out, rhs):
     spring = 0.0
     for j in range(module_index.shape[0]):
         iv = module_index[j]
-        c, s = math.cos(q[iv]), math.sin(q[iv])
+        c, s = cos_q[iv], sin_q[iv]
         tau = 0.0
         k_act = 0.0
         k_pas = 0.0
