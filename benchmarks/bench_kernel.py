@@ -15,14 +15,16 @@ Lighthill; exact ``AngleDrive``) it prints, per stage of :mod:`fishsim.sim.compi
 
 The floor in time is the flop count at a sustained 2 flops per cycle (scalar FMA code with
 short dependency chains) plus ~20 ns per sincos and ~7 ns per sqrt or division, at the clock
-rate given by ``--ghz`` (default 3.0): a yardstick, not a measurement. Shared machines: compare
-numbers from one run only.
+rate given by ``--ghz`` (default 3.0): a yardstick, not a measurement. Times are the process's
+CPU time (single-threaded), so that a shared machine's other jobs do not count; they still slow
+the caches, so compare numbers from one run only.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import time
 import timeit
 
 import numpy as np
@@ -67,8 +69,10 @@ def flop_count(n_modules: int, gauss_points: int = 5) -> dict[str, tuple[int, in
 
 
 def _median_ns(fn, number: int, repeats: int) -> float:
+    """Median CPU time of fn (which makes ``number`` calls) per call, ns: the process's CPU time
+    (time.process_time), so that time the shared machine gives to other jobs is not counted."""
     fn()
-    return statistics.median(timeit.repeat(fn, number=1, repeat=repeats)) / number * 1e9
+    return statistics.median(timeit.repeat(fn, number=1, repeat=repeats, timer=time.process_time)) / number * 1e9
 
 
 @njit
