@@ -33,7 +33,15 @@ from numba import njit
 from fishsim.body import default_fish
 from fishsim.drive import AngleDrive
 from fishsim.hydro import FluidSpec
-from fishsim.sim.compiled import added_mass, drag, kinematics, linalg, physics, raprpm, rigid
+from fishsim.sim.compiled import (
+    added_mass,
+    drag,
+    kinematics,
+    linalg,
+    physics,
+    raprpm,
+    rigid,
+)
 from fishsim.sim.dynamics import FishDynamics
 
 

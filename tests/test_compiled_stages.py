@@ -16,17 +16,25 @@ import pytest
 
 pytest.importorskip("numba")
 
-from fishsim.body import default_fish  # noqa: E402
-from fishsim.hydro import FluidSpec  # noqa: E402
-from fishsim.hydro.added_mass import StripAddedMass  # noqa: E402
-from fishsim.hydro.base import relative_flow  # noqa: E402
-from fishsim.hydro.drag import MorisonDrag  # noqa: E402
-from fishsim.hydro.lighthill import LighthillTail  # noqa: E402
-from fishsim.hydro.lighthill import lighthill_force as reference_lighthill_force  # noqa: E402
-from fishsim.hydro.model import Hydrodynamics  # noqa: E402
-from fishsim.sim.compiled import added_mass, drag, kinematics, lighthill, linalg, raprpm, rigid  # noqa: E402
-from fishsim.sim.dynamics import FishDynamics  # noqa: E402
-from fishsim.sim.kernels import FishKernel  # noqa: E402
+from fishsim.body import default_fish
+from fishsim.hydro import FluidSpec
+from fishsim.hydro.added_mass import StripAddedMass
+from fishsim.hydro.base import relative_flow
+from fishsim.hydro.drag import MorisonDrag
+from fishsim.hydro.lighthill import LighthillTail
+from fishsim.hydro.lighthill import lighthill_force as reference_lighthill_force
+from fishsim.hydro.model import Hydrodynamics
+from fishsim.sim.compiled import (
+    added_mass,
+    drag,
+    kinematics,
+    lighthill,
+    linalg,
+    raprpm,
+    rigid,
+)
+from fishsim.sim.dynamics import FishDynamics
+from fishsim.sim.kernels import FishKernel
 
 RTOL = 1e-12
 CURRENT = (0.12, -0.07)

@@ -1,8 +1,10 @@
 """The compiled kernel (``FishDynamics(..., backend="numba")``) against the numpy reference path.
 
 Tolerances, and why they are tight but not zero: both paths evaluate the same equations, but
-with different summation orders, a different mass-matrix algorithm (the kernel sums body
-Jacobians, Pinocchio runs crba) and a different Cholesky (the kernel's own vs LAPACK dposv).
+with different summation orders, different algorithms (the kernel's recursions refer everything
+to one point of the fish and fold the added mass into the composite-rigid-body pass; Pinocchio
+runs crba in joint frames and the hydro classes sum Jacobians) and a different Cholesky (the
+kernel's own vs LAPACK dposv).
 Their rounding differences are ~1e-16 times the condition number of M + H (below 1e5 for these
 fish), so the derivative must agree to 1e-10 relative to its largest entry, and a whole
 Simulator run, whose RK4 steps carry the differences along, to 1e-9. A wrong or missing term

@@ -5,7 +5,8 @@ at 2 (j-1) + (i-1))]; nq = nv (planar joints only). :meth:`FishDynamics.derivati
 xdot = [v, vdot, d(actual forces)/dt]. A batched or compiled kernel can replace this class as
 long as it offers ``derivative`` and the layout attributes. ``backend="numba"`` does exactly
 that in-process: :mod:`fishsim.sim.kernels` evaluates the equations below in one compiled call
-(``tests/test_fastpath.py`` holds it to this numpy path, the reference, to 1e-10).
+(its stages in :mod:`fishsim.sim.compiled`; ``tests/test_fastpath.py`` holds it to this numpy
+path, the reference, to 1e-10).
 
 Equations of motion (shared interface):
 

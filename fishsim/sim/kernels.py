@@ -30,11 +30,15 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-from fishsim.sim.compiled.kinematics import JOINT_PX, JOINT_PY, JOINT_RZ, JOINT_STATE_COLUMNS, JOINT_UNIVERSE
+from fishsim.sim.compiled.kinematics import (
+    JOINT_PX,
+    JOINT_PY,
+    JOINT_RZ,
+    JOINT_STATE_COLUMNS,
+    JOINT_UNIVERSE,
+)
 from fishsim.sim.compiled.physics import (
-    _D_ACCELERATION,
     _D_ANGLE,
-    _D_CONSTRAINED,
     _D_RATE,
     _D_TORQUE,
     _DRIVE,
@@ -43,7 +47,6 @@ from fishsim.sim.compiled.physics import (
     _NV,
     _OFFSETS,
     _REF_JOINT,
-    _S_SOLVE_OK,
     BUFFER_PIECES,
     FLOAT_PIECES,
     INT_PIECES,
@@ -53,9 +56,22 @@ from fishsim.sim.compiled.physics import (
     unowned,
 )
 
-__all__ = ["PlanarChain", "FishKernel", "fish_kernel", "fish_physics", "fish_physics_packed",
-           "fish_terms_packed", "rk4_packed", "BUFFER_PIECES", "FLOAT_PIECES", "INT_PIECES",
-           "JOINT_UNIVERSE", "JOINT_PX", "JOINT_PY", "JOINT_RZ"]
+__all__ = [
+    "BUFFER_PIECES",
+    "FLOAT_PIECES",
+    "INT_PIECES",
+    "JOINT_PX",
+    "JOINT_PY",
+    "JOINT_RZ",
+    "JOINT_UNIVERSE",
+    "FishKernel",
+    "PlanarChain",
+    "fish_kernel",
+    "fish_physics",
+    "fish_physics_packed",
+    "fish_terms_packed",
+    "rk4_packed",
+]
 
 
 @njit(cache=True)

@@ -33,7 +33,11 @@ from numba import carray, njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-from fishsim.sim.compiled.added_mass import add_added_mass_inertia, added_mass_energy, added_mass_wrench
+from fishsim.sim.compiled.added_mass import (
+    add_added_mass_inertia,
+    added_mass_energy,
+    added_mass_wrench,
+)
 from fishsim.sim.compiled.drag import drag_wrench
 from fishsim.sim.compiled.kinematics import (
     add_local_wrench,
@@ -46,7 +50,11 @@ from fishsim.sim.compiled.kinematics import (
 from fishsim.sim.compiled.lighthill import add_tail_to_segment, lighthill_force
 from fishsim.sim.compiled.linalg import cholesky_solve
 from fishsim.sim.compiled.raprpm import module_torques
-from fishsim.sim.compiled.rigid import composite_mass_matrix, generalized_forces, rigid_bodies
+from fishsim.sim.compiled.rigid import (
+    composite_mass_matrix,
+    generalized_forces,
+    rigid_bodies,
+)
 
 # layout[] entries (int64), the head of the packed int array
 _NQ, _NV, _NMOD, _DRIVE, _NFRAME, _NSEG, _ADDED, _DRAG, _LIGHTHILL, _CURRENT, _NJOINT = range(11)
