@@ -3,7 +3,9 @@
 ``import envs`` registers:
 
 * ``fishsim/StiffnessScheduling-v0``: :class:`envs.stiffness_scheduling.StiffnessSchedulingEnv`,
-  command the modules' internal forces while the drive frequency changes.
+  command the modules' internal forces while the drive frequency changes; its vector entry
+  point (``gymnasium.make_vec``) is :class:`envs.stiffness_scheduling_vector.StiffnessSchedulingVectorEnv`,
+  all sub-envs' fish in one compiled call per step.
 
 ``import fishsim`` registers the same ids (see :mod:`fishsim.registration`); Gymnasium imports
 ``envs`` when an environment is made.

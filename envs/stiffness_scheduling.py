@@ -5,12 +5,13 @@ the body's tunable band; the agent sets each module's internal force (its stiffn
 rewarded for forward speed minus drive power. Physics: :class:`fishsim.sim.FishDynamics` with
 RK4, actuator lag and rate limit from :class:`fishsim.schedule.ActuatorBank`.
 
-Vectorised: ``gymnasium.make_vec(..., vectorization_mode="sync" | "async")``. There is no native
-batched vector env: 90-94 % of a step is the per-fish dynamics (Pinocchio kinematics,
-hydrodynamics, RAPRPM legs), which numpy cannot batch cheaply, so batching the rest would gain
-< 10 % over "sync"; "async" (one process per env) is what scales with cores. Run async envs with
-``OPENBLAS_NUM_THREADS=1`` (each worker otherwise starts its own BLAS pool; see
-benchmarks/bench_env.py for the measured effect).
+Vectorised: ``gymnasium.make_vec(ID, num_envs=K)`` gives the native vector env
+(:class:`envs.stiffness_scheduling_vector.StiffnessSchedulingVectorEnv`: all K fish advance in one
+compiled call of :class:`fishsim.sim.BatchSimulator` per control period, each sub-env this env
+step for step); ``vectorization_mode="sync" | "async"`` wraps K of these envs instead (run async
+envs with ``OPENBLAS_NUM_THREADS=1``: each worker otherwise starts its own BLAS pool).
+The validation, spaces and observation are shared with the vector env
+(:mod:`envs.stiffness_scheduling_task`).
 """
 
 from __future__ import annotations
@@ -22,25 +23,22 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from numpy.typing import ArrayLike, NDArray
 
-from fishsim.body import FishModel, FishSpec, build_model, default_fish
+from envs.stiffness_scheduling_task import (
+    StiffnessSchedulingTask,
+    _positive,
+    preload_detail,
+    random_frequency_profile,
+)
+from fishsim.body import FishModel, FishSpec
 from fishsim.drive import AngleDrive, FrequencyProfile
-from fishsim.hydro import FluidSpec, Hydrodynamics
-from fishsim.modes import Band, ModalAnalysis
-from fishsim.schedule import ActuatorBank, LinearDriverSpec
+from fishsim.hydro import FluidSpec
+from fishsim.schedule import LinearDriverSpec
 from fishsim.sim import FishDynamics, SimulationError, Simulator
 
 __all__ = ["StiffnessSchedulingEnv", "HeldCommand", "random_frequency_profile"]
-
-# Bounds of the unbounded physical observations. They are far above what the default fish
-# reaches under any in-range action (tests/test_envs.py checks the raw observation stays inside
-# them over long random rollouts); observations are clipped to them so the Box always holds.
-_MODULE_RATE_BOUND = 50.0  # rad/s
-_SURGE_SWAY_BOUND = 5.0  # m/s
-_YAW_RATE_BOUND = 50.0  # rad/s
 
 
 class HeldCommand:
@@ -54,36 +52,7 @@ class HeldCommand:
         return self.forces
 
 
-def random_frequency_profile(rng: np.random.Generator, band: tuple[float, float], duration: float,
-                             switch_interval: tuple[float, float]) -> FrequencyProfile:
-    """A piecewise-constant frequency profile: values uniform in ``band`` (Hz), held for
-    intervals uniform in ``switch_interval`` (s), covering [0, ``duration``] s."""
-    lo, hi = band
-    times = [0.0]
-    while True:
-        nxt = times[-1] + float(rng.uniform(*switch_interval))
-        if nxt >= duration:
-            break
-        times.append(nxt)
-    freqs = rng.uniform(lo, hi, size=len(times))
-    return FrequencyProfile(tuple(times), tuple(float(f) for f in freqs))
-
-
-def _positive(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return float(value)
-
-
-def _non_negative(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
-            or not math.isfinite(value) or value < 0:
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    return float(value)
-
-
-class StiffnessSchedulingEnv(gym.Env, EzPickle):
+class StiffnessSchedulingEnv(StiffnessSchedulingTask, gym.Env, EzPickle):
     r"""
     ## Description
     A free-swimming robotic fish of N RAPRPM variable-stiffness modules (``fishsim``) is driven at
@@ -238,124 +207,12 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
                           control_period, dt, episode_duration, forward_reward_weight, power_cost_weight,
                           observation_noise, reset_noise_scale, initial_action, driver,
                           terminate_on_preload_loss, render_mode, rerun_path, rerun_rate_hz)
-        if fish is None:
-            fish = default_fish(4, "free")
-        if not isinstance(fish, (FishSpec, FishModel)):
-            raise TypeError(f"fish must be a FishSpec, a FishModel or None, got {type(fish).__name__}")
-        self.fish_model = fish if isinstance(fish, FishModel) else build_model(fish)
-        self.fish = self.fish_model.spec
-        if self.fish.root != "free":
-            raise ValueError(f"the fish must swim freely (FishSpec.root = 'free'), got root = {self.fish.root!r}")
-        fluid = FluidSpec() if fluid is None else fluid
-        if not isinstance(fluid, FluidSpec):
-            raise TypeError(f"fluid must be a FluidSpec or None, got {type(fluid).__name__}")
-        self.fluid = fluid
-        self.n_modules = self.fish.n_modules
-
-        self.drive_amplitude = _positive("drive_amplitude", drive_amplitude)
-        self.dt = _positive("dt", dt)
-        self.control_period = _positive("control_period", control_period)
-        self.substeps = int(round(self.control_period / self.dt))
-        if self.substeps < 1 or abs(self.substeps * self.dt - self.control_period) > 1e-9 * self.control_period:
-            raise ValueError(f"control_period ({control_period} s) must be a whole number (>= 1) of dt ({dt} s)")
-        self.episode_duration = _positive("episode_duration", episode_duration)
-        self.max_steps = int(round(self.episode_duration / self.control_period))
-        if self.max_steps < 1 or abs(self.max_steps * self.control_period - self.episode_duration) > 1e-9 * self.episode_duration:
-            raise ValueError(f"episode_duration ({episode_duration} s) must be a whole number (>= 1) of "
-                             f"control_period ({control_period} s)")
-        self.forward_reward_weight = _non_negative("forward_reward_weight", forward_reward_weight)
-        self.power_cost_weight = _non_negative("power_cost_weight", power_cost_weight)
-        self.reset_noise_scale = _non_negative("reset_noise_scale", reset_noise_scale)
-        if not (isinstance(initial_action, (int, float, np.floating)) and -1.0 <= float(initial_action) <= 1.0):
-            raise ValueError(f"initial_action must be a number in [-1, 1], got {initial_action!r}")
-        self.initial_action = float(initial_action)
-        self.terminate_on_preload_loss = bool(terminate_on_preload_loss)
-
-        f_min, f_max = self.fish.force_range
-        if driver is None:
-            driver = LinearDriverSpec(force_min=f_min, force_max=f_max)
-        if not isinstance(driver, LinearDriverSpec):
-            raise TypeError(f"driver must be a LinearDriverSpec or None, got {type(driver).__name__}")
-        self.actuators = ActuatorBank(driver, self.n_modules)
-        if self.dt > self.actuators.max_stable_step("rk4"):
-            raise ValueError(f"dt = {self.dt} s is too large for the drivers' lag: RK4 needs dt <= "
-                             f"{self.actuators.max_stable_step('rk4'):.4g} s")
-        self.force_min, self.force_max = driver.force_min, driver.force_max
-
-        self.modal_analysis = ModalAnalysis(self.fish, "free", "held", fluid)
-        self.tunable_band: Band = self.modal_analysis.band()
-        """The first-mode band of the fish (head free, drive held, uniform forces), Hz."""
-
-        self._fixed_profile: FrequencyProfile | None = None
-        if frequency_profile is not None:
-            self._fixed_profile = FrequencyProfile.coerce(frequency_profile)
-            profile_max = max(self._fixed_profile.frequencies)
-        if frequency_band is None:
-            frequency_band = (self.tunable_band.low, self.tunable_band.high)
-        try:
-            lo, hi = (float(v) for v in frequency_band)
-        except (TypeError, ValueError):
-            raise ValueError(f"frequency_band must be a pair (low, high) in Hz, got {frequency_band!r}") from None
-        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
-            raise ValueError(f"frequency_band must satisfy 0 < low <= high (finite, Hz), got {frequency_band!r}")
-        self.frequency_band = (lo, hi)
-        try:
-            s_lo, s_hi = (float(v) for v in switch_interval)
-        except (TypeError, ValueError):
-            raise ValueError(f"switch_interval must be a pair (min, max) in s, got {switch_interval!r}") from None
-        if not (math.isfinite(s_lo) and math.isfinite(s_hi) and 0 < s_lo <= s_hi):
-            raise ValueError(f"switch_interval must satisfy 0 < min <= max (finite, s), got {switch_interval!r}")
-        self.switch_interval = (s_lo, s_hi)
-        if self._fixed_profile is None:
-            profile_max = hi
-
-        self._hydro = Hydrodynamics(fluid, self.fish.segment_shape())
+        self.action_space, self.observation_space = self._configure_task(
+            fish, fluid, drive_amplitude, frequency_profile, frequency_band, switch_interval, control_period, dt,
+            episode_duration, forward_reward_weight, power_cost_weight, observation_noise, reset_noise_scale,
+            initial_action, driver, terminate_on_preload_loss)
         self._command = HeldCommand(np.full((self.n_modules, 2), self.action_to_force(self.initial_action)))
         self._dynamics: FishDynamics | None = None
-        dyn0 = FishDynamics(self.fish_model)
-        self._mi = np.asarray(dyn0.module_indices)
-        self._d = int(dyn0.drive_index)
-        self._root = np.asarray(dyn0.root_indices)
-        self._nq, self._nv = dyn0.nq, dyn0.nv
-        self.angle_limit = np.asarray(dyn0.angle_limit, dtype=float)
-
-        n = self.n_modules
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(n,), dtype=np.float32)
-        drive_rate_bound = 2.0 * math.pi * profile_max * self.drive_amplitude
-        parts = [
-            ("drive_phase", 2, -1.0, 1.0),
-            ("drive_frequency", 1, 0.0, profile_max),
-            ("drive_angle", 1, -self.drive_amplitude, self.drive_amplitude),
-            ("module_angles", n, -self.angle_limit, self.angle_limit),
-            ("drive_rate", 1, -drive_rate_bound, drive_rate_bound),
-            ("module_rates", n, -_MODULE_RATE_BOUND, _MODULE_RATE_BOUND),
-            ("head_velocity", 2, -_SURGE_SWAY_BOUND, _SURGE_SWAY_BOUND),
-            ("head_yaw_rate", 1, -_YAW_RATE_BOUND, _YAW_RATE_BOUND),
-            ("force_actual", n, -1.0, 1.0),
-        ]
-        low, high, layout, start = [], [], {}, 0
-        for name, size, lo_b, hi_b in parts:
-            low.append(np.broadcast_to(np.asarray(lo_b, dtype=float), (size,)))
-            high.append(np.broadcast_to(np.asarray(hi_b, dtype=float), (size,)))
-            layout[name] = slice(start, start + size)
-            start += size
-        self.observation_layout: dict[str, slice] = layout
-        """Observation element names -> slices (see the class docstring)."""
-        self._obs_low = np.concatenate(low)
-        self._obs_high = np.concatenate(high)
-        self.observation_space = spaces.Box(self._obs_low.astype(np.float32), self._obs_high.astype(np.float32),
-                                            dtype=np.float32)
-        # float64 bounds of exactly the float32 values, so a clipped observation casts inside the Box
-        self._obs_low = self.observation_space.low.astype(float)
-        self._obs_high = self.observation_space.high.astype(float)
-        noise = np.asarray(observation_noise, dtype=float)
-        try:
-            noise = np.broadcast_to(noise, (start,)).copy()
-        except ValueError:
-            raise ValueError(f"observation_noise must be a scalar or {start} values, got shape {noise.shape}") from None
-        if not np.all(np.isfinite(noise)) or np.any(noise < 0):
-            raise ValueError("observation_noise must be finite and >= 0 (standard deviations)")
-        self.observation_noise = noise
 
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
@@ -383,19 +240,7 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         self._profile: FrequencyProfile | None = None
         self._drive: AngleDrive | None = None
 
-    # ------------------------------------------------------------------ action mapping
-    def action_to_force(self, action: ArrayLike) -> NDArray[np.float64] | float:
-        """Internal force (N) for an action in [-1, 1] (scalar or (N,))."""
-        a = np.asarray(action, dtype=float)
-        f = self.force_min + 0.5 * (a + 1.0) * (self.force_max - self.force_min)
-        return float(f) if f.ndim == 0 else f
-
-    def force_to_action(self, force: ArrayLike) -> NDArray[np.float64] | float:
-        """Action in [-1, 1] for an internal force (N), the inverse of :meth:`action_to_force`."""
-        f = np.asarray(force, dtype=float)
-        a = 2.0 * (f - self.force_min) / (self.force_max - self.force_min) - 1.0
-        return float(a) if a.ndim == 0 else a
-
+    # ------------------------------------------------------------------ actions
     def _check_action(self, action: ArrayLike) -> NDArray[np.float64]:
         try:
             a = np.asarray(action, dtype=float)
@@ -408,8 +253,7 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
                              f"{int(np.flatnonzero(~np.isfinite(a))[0])})")
         if np.any(np.abs(a) > 1.0):
             j = int(np.argmax(np.abs(a) > 1.0))
-            raise ValueError(f"action[{j}] = {a[j]:.6g} is outside [-1, 1] (the driver range "
-                             f"{self.force_min:g}-{self.force_max:g} N mapped to [-1, 1])")
+            raise ValueError(self._out_of_range_message(f"action[{j}]", a[j]))
         return a
 
     # ------------------------------------------------------------------ gymnasium API
@@ -423,17 +267,11 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
         unknown = set(options) - {"frequency_profile"}
         if unknown:
             raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: ['frequency_profile']")
-        if options.get("frequency_profile") is not None:
-            profile = FrequencyProfile.coerce(options["frequency_profile"])
-            top = float(self.observation_space.high[self.observation_layout["drive_frequency"]][0])
-            if max(profile.frequencies) > top * (1 + 1e-6):
-                raise ValueError(f"frequency_profile reaches {max(profile.frequencies):.6g} Hz, above this env's "
-                                 f"observation bound {top:.6g} Hz (construct the env with a wider frequency_band)")
-        elif self._fixed_profile is not None:
-            profile = self._fixed_profile
-        else:
-            profile = random_frequency_profile(self.np_random, self.frequency_band, self.episode_duration,
-                                               self.switch_interval)
+        option = options.get("frequency_profile")
+        if option is not None:
+            option = self._coerce_profile_option(
+                option, float(self.observation_space.high[self.observation_layout["drive_frequency"]][0]))
+        profile = self._episode_profile(self.np_random, option)
         self._profile = profile
         self._drive = AngleDrive(self.drive_amplitude, profile)
         force0 = self.action_to_force(self.initial_action)
@@ -442,9 +280,7 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
                                       forces=self._command, actuators=self.actuators)
         # the simulator's own step (RK4, split at frequency switches, constraints, state checks)
         self._stepper = Simulator(dynamics=self._dynamics, dt=self.dt)
-        q0 = np.zeros(self._nq)
-        if self.reset_noise_scale > 0:
-            q0[self._mi] = self.np_random.uniform(-self.reset_noise_scale, self.reset_noise_scale, self.n_modules)
+        q0 = self._initial_q(self.np_random)
         self._x = self._dynamics.initial_state(q0)
         if self._rerun is not None:
             self._rerun.start(self._dynamics)
@@ -487,8 +323,7 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
             if self.terminate_on_preload_loss and np.any(ev.leg_force <= 0.0):
                 j, i = (int(v) for v in np.argwhere(ev.leg_force <= 0.0)[0])
                 reason = "preload_lost"
-                detail = (f"module {j + 1} leg {i + 1} spring force {ev.leg_force[j, i]:.4g} N <= 0 "
-                          f"at t = {t:.6g} s")
+                detail = preload_detail(j + 1, i + 1, float(ev.leg_force[j, i]), t)
                 break
             yaw = x[self._root[2]]
             vx, vy = x[nq + self._root[0]], x[nq + self._root[1]]
@@ -526,28 +361,12 @@ class StiffnessSchedulingEnv(gym.Env, EzPickle):
     def raw_observation(self) -> NDArray[np.float64]:
         """The observation before noise and clipping, float64 (3N + 8,); for checking the bounds."""
         x, t = self._x, self._t
-        assert x is not None and self._drive is not None
-        nq = self._nq
-        phase = self._profile.phase(t) + self._drive.phase  # type: ignore[union-attr]
-        yaw = x[self._root[2]]
-        c, s = math.cos(yaw), math.sin(yaw)
-        vx, vy, r = x[nq + self._root[0]], x[nq + self._root[1]], x[nq + self._root[2]]
-        forces = x[nq + self._nv:].reshape(self.n_modules, 2).mean(axis=1)
-        return np.concatenate((
-            [math.sin(phase), math.cos(phase), self._drive.frequency_at(t), x[self._d]],
-            x[self._mi],
-            [x[nq + self._d]],
-            x[nq + self._mi],
-            [c * vx + s * vy, -s * vx + c * vy, r],
-            self.force_to_action(forces),
-        ))
+        assert x is not None and self._drive is not None and self._profile is not None
+        phase = self._profile.phase(t) + self._drive.phase
+        return self._raw_observations(x[None], np.array([phase]), np.array([self._drive.frequency_at(t)]))[0]
 
     def _observation(self) -> NDArray[np.float32]:
-        obs = self.raw_observation()
-        if np.any(self.observation_noise > 0):
-            obs = obs + self.observation_noise * self.np_random.standard_normal(obs.shape)
-        obs = np.nan_to_num(obs, nan=0.0)
-        return np.clip(obs, self._obs_low, self._obs_high).astype(np.float32)
+        return self._finish_observations(self.raw_observation()[None], [self.np_random])[0]
 
     def _info(self, reason: str, detail: str) -> dict[str, Any]:
         x = self._x

@@ -19,4 +19,7 @@ def register_envs() -> None:
     """Register the fishsim environments with Gymnasium (idempotent)."""
     if STIFFNESS_SCHEDULING_ID not in registry:
         # the env truncates itself at episode_duration, so no TimeLimit (max_episode_steps) here
-        register(id=STIFFNESS_SCHEDULING_ID, entry_point="envs.stiffness_scheduling:StiffnessSchedulingEnv")
+        # vector_entry_point: make_vec(..., vectorization_mode="vector_entry_point"), the default
+        # mode when a spec has one, gives the native vector env (all fish in one compiled call)
+        register(id=STIFFNESS_SCHEDULING_ID, entry_point="envs.stiffness_scheduling:StiffnessSchedulingEnv",
+                 vector_entry_point="envs.stiffness_scheduling_vector:StiffnessSchedulingVectorEnv")

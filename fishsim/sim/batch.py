@@ -95,6 +95,9 @@ class FishStatus:
         return "ok" if self.ok else str(self.error)
 
 
+_OK = FishStatus(True, "ok")  # shared (frozen): an env's advance asks every period for every fish
+
+
 @dataclass(frozen=True)
 class BatchAdvance:
     """What one :meth:`BatchSimulator.advance` call did, per fish (arrays of shape (K,)).
@@ -681,7 +684,7 @@ class BatchSimulator:
         si, sf = self._state_i[k], self._state_f[k]
         code = int(si[b.S_STATUS])
         if code in (b.STATUS_RUNNING, b.STATUS_DONE):
-            return FishStatus(True, "ok")
+            return _OK
         t, value = float(sf[b.F_TIME]), float(sf[b.F_VALUE])
         culprit, leg = int(si[b.S_CULPRIT]), int(si[b.S_LEG])
         if code == b.STATUS_NONFINITE:
