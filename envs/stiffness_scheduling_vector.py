@@ -243,6 +243,10 @@ class StiffnessSchedulingVectorEnv(StiffnessSchedulingTask, VectorEnv):
         self.np_random  # noqa: B018  (creates the missing generators)
         return tuple(self._seeds)
 
+    def _noise_rngs(self, idx: Sequence[int] | NDArray[np.int64]) -> list[np.random.Generator]:
+        """The generators of sub-envs idx for observation noise (none needed without noise)."""
+        return [self._rng(int(k)) for k in idx] if self._noisy else []
+
     def _rng(self, k: int) -> np.random.Generator:
         if self._rngs[k] is None:
             self._rngs[k], self._seeds[k] = seeding.np_random()
@@ -340,7 +344,7 @@ class StiffnessSchedulingVectorEnv(StiffnessSchedulingTask, VectorEnv):
         self._reset_envs(idx, profiles)
         now = self._now()
         # the other rows keep the observation they last returned (as Gymnasium's vector envs do)
-        self._obs[idx] = self._finish_observations(now[2][idx], [self._rng(k) for k in idx])
+        self._obs[idx] = self._finish_observations(now[2][idx], self._noise_rngs(idx))
         return self._obs.copy(), self._infos(now, np.zeros(K, dtype=bool), mask)
 
     def _profile_options(self, option: Any) -> list[FrequencyProfile | None]:
@@ -440,10 +444,8 @@ class StiffnessSchedulingVectorEnv(StiffnessSchedulingTask, VectorEnv):
             out = self._batch.advance(self.substeps, forces=held, active=stepped)
             speed = np.where(stepped, out.forward_speed, 0.0)
             power = np.where(stepped, out.positive_drive_power, 0.0)
-            for k in np.flatnonzero(stepped):
+            for k in [k for k, status in enumerate(out.status) if not status.ok and stepped[k]]:
                 status = out.status[k]
-                if status.ok:
-                    continue
                 if status.reason == "preload_lost":
                     reason[k] = "preload_lost"
                     detail[k] = preload_detail(status.module, status.leg, status.value, status.time)  # type: ignore[arg-type]
@@ -459,9 +461,8 @@ class StiffnessSchedulingVectorEnv(StiffnessSchedulingTask, VectorEnv):
         rewards = np.where(stepped, reward_forward + reward_power, 0.0)
         done = terminated | truncated
 
-        rngs = [self._rng(k) for k in range(K)]
         now = self._now()
-        obs = self._finish_observations(now[2], rngs)
+        obs = self._finish_observations(now[2], self._noise_rngs(range(K)))
         step_values = {"reason": reason, "detail": detail, "forward_speed": speed, "drive_power": power,
                        "reward_forward": reward_forward, "reward_power": reward_power, "force_command": command}
         if mode == AutoresetMode.SAME_STEP and done.any():
@@ -472,7 +473,7 @@ class StiffnessSchedulingVectorEnv(StiffnessSchedulingTask, VectorEnv):
             idx = np.flatnonzero(done)
             self._reset_envs(idx, [None] * K)
             now = self._now()
-            obs[idx] = self._finish_observations(now[2][idx], [rngs[k] for k in idx])
+            obs[idx] = self._finish_observations(now[2][idx], self._noise_rngs(idx))
             infos = {"final_obs": final_obs, "_final_obs": done.copy(), "final_info": final_info,
                      "_final_info": done.copy()}
             infos.update(self._infos(now, stepped & ~done, done, **step_values))
