@@ -1,9 +1,9 @@
 """Speed of ``fishsim/StiffnessScheduling-v0``: single env, sync/async and the native vector env,
 next to Swimmer-v5 and ``mujoco.rollout`` of the benchmark's MuJoCo fish, in one run.
 
-    /work/venv/bin/python benchmarks/bench_env.py            # ~4-5 min on 2 cores
-    /work/venv/bin/python benchmarks/bench_env.py --quick    # ~1-2 min (no async x64 row, fewer repeats)
-    /work/venv/bin/python benchmarks/bench_env.py --json bench_env.json   # also write medians and ratios
+    python benchmarks/bench_env.py            # ~4-5 min on 2 cores
+    python benchmarks/bench_env.py --quick    # ~1-2 min (no async x64 row, fewer repeats)
+    python benchmarks/bench_env.py --json bench_env.json   # also write medians and ratios
 
 Rows (median [min..max] over repeats after a warm-up; ``time.perf_counter``):
 

@@ -5,13 +5,15 @@ the body's tunable band; the agent sets each module's internal force (its stiffn
 rewarded for forward speed minus drive power. Physics: :class:`fishsim.sim.FishDynamics` with
 RK4, actuator lag and rate limit from :class:`fishsim.schedule.ActuatorBank`.
 
-Vectorised: ``gymnasium.make_vec(ID, num_envs=K)`` gives the native vector env
+Vectorised: ``gymnasium.make_vec(ID, num_envs=K)`` uses fishsim's vector entry point
+(:func:`envs.vector.make_vector_env`): by default the native vector env
 (:class:`envs.stiffness_scheduling_vector.StiffnessSchedulingVectorEnv`: all K fish advance in one
 compiled call of :class:`fishsim.sim.BatchSimulator` per control period, each sub-env this env
-step for step); ``vectorization_mode="sync" | "async"`` wraps K of these envs instead (run async
-envs with ``OPENBLAS_NUM_THREADS=1``: each worker otherwise starts its own BLAS pool).
-The validation, spaces and observation are shared with the vector env
-(:mod:`envs.stiffness_scheduling_task`).
+step for step); with ``backend="async"`` one worker process per env whose death raises
+``WorkerDiedError`` naming its index. ``vectorization_mode="sync" | "async"`` gives Gymnasium's
+own wrappers of K of these envs (run async envs with ``OPENBLAS_NUM_THREADS=1``: each worker
+otherwise starts its own BLAS pool). The validation, spaces and observation are shared with the
+vector env (:mod:`envs.stiffness_scheduling_task`).
 """
 
 from __future__ import annotations
@@ -154,6 +156,7 @@ class StiffnessSchedulingEnv(StiffnessSchedulingTask, gym.Env, EzPickle):
     | `render_mode`             | "rgb_array" / "rerun" / None | `None`  | top view image, or a Rerun recording of each episode |
     | `rerun_path`              | str / Path / rerun.RecordingStream / None | `None` | where ``"rerun"`` logs (below); None is ``<tempdir>/fishsim_stiffness_scheduling_{episode}.rrd`` |
     | `rerun_rate_hz`           | float                | `50.0`          | Rerun samples per simulated second (rounded to a whole number of `dt`) |
+    | `allow_large_dt`          | bool                 | `False`         | run with a `dt` the time-step guard refuses (`fishsim.sim.check_time_step`) |
 
     ``render_mode="rerun"``: the env records its own physics (every ``round(1 / (rerun_rate_hz dt))``-th
     RK4 step and the episode's last state, with :class:`fishsim.sim.Simulator`'s record) and logs the
@@ -202,15 +205,16 @@ class StiffnessSchedulingEnv(StiffnessSchedulingTask, gym.Env, EzPickle):
         render_mode: str | None = None,
         rerun_path: Any = None,
         rerun_rate_hz: float = 50.0,
+        allow_large_dt: bool = False,
     ) -> None:
         EzPickle.__init__(self, fish, fluid, drive_amplitude, frequency_profile, frequency_band, switch_interval,
                           control_period, dt, episode_duration, forward_reward_weight, power_cost_weight,
                           observation_noise, reset_noise_scale, initial_action, driver,
-                          terminate_on_preload_loss, render_mode, rerun_path, rerun_rate_hz)
+                          terminate_on_preload_loss, render_mode, rerun_path, rerun_rate_hz, allow_large_dt)
         self.action_space, self.observation_space = self._configure_task(
             fish, fluid, drive_amplitude, frequency_profile, frequency_band, switch_interval, control_period, dt,
             episode_duration, forward_reward_weight, power_cost_weight, observation_noise, reset_noise_scale,
-            initial_action, driver, terminate_on_preload_loss)
+            initial_action, driver, terminate_on_preload_loss, allow_large_dt)
         self._command = HeldCommand(np.full((self.n_modules, 2), self.action_to_force(self.initial_action)))
         self._dynamics: FishDynamics | None = None
 
@@ -242,6 +246,7 @@ class StiffnessSchedulingEnv(StiffnessSchedulingTask, gym.Env, EzPickle):
 
     # ------------------------------------------------------------------ actions
     def _check_action(self, action: ArrayLike) -> NDArray[np.float64]:
+        self._refuse_complex_or_bool("action", action)
         try:
             a = np.asarray(action, dtype=float)
         except (TypeError, ValueError):
@@ -279,7 +284,7 @@ class StiffnessSchedulingEnv(StiffnessSchedulingTask, gym.Env, EzPickle):
         self._dynamics = FishDynamics(self.fish_model, fluid=self._hydro, drive=self._drive,
                                       forces=self._command, actuators=self.actuators)
         # the simulator's own step (RK4, split at frequency switches, constraints, state checks)
-        self._stepper = Simulator(dynamics=self._dynamics, dt=self.dt)
+        self._stepper = Simulator(dynamics=self._dynamics, dt=self.dt, allow_large_dt=self.allow_large_dt)
         q0 = self._initial_q(self.np_random)
         self._x = self._dynamics.initial_state(q0)
         if self._rerun is not None:

@@ -22,11 +22,12 @@ from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
 from fishsim.body import FishModel, FishSpec, build_model, default_fish
-from fishsim.drive import FrequencyProfile
+from fishsim.drive import AngleDrive, FrequencyProfile
 from fishsim.hydro import FluidSpec, Hydrodynamics
 from fishsim.modes import Band, ModalAnalysis
 from fishsim.schedule import ActuatorBank, LinearDriverSpec
-from fishsim.sim import FishDynamics
+from fishsim.schedule.base import holds_bool
+from fishsim.sim import FishDynamics, check_time_step
 
 __all__ = ["StiffnessSchedulingTask", "random_frequency_profile", "preload_detail"]
 
@@ -80,7 +81,8 @@ class StiffnessSchedulingTask:
     ``fish``, ``fluid``, ``n_modules``, ``drive_amplitude``, ``dt``, ``control_period``,
     ``substeps``, ``episode_duration``, ``max_steps``, the reward weights, ``actuators``,
     ``force_min`` / ``force_max`` N, ``modal_analysis``, ``tunable_band``, ``frequency_band``,
-    ``switch_interval``, ``angle_limit``, ``observation_layout``, ``observation_noise``) and
+    ``switch_interval``, ``angle_limit``, ``observation_layout``, ``observation_noise``,
+    ``allow_large_dt``) and
     returns one env's (action space, observation space).
     """
 
@@ -90,7 +92,7 @@ class StiffnessSchedulingTask:
                         control_period: float, dt: float, episode_duration: float, forward_reward_weight: float,
                         power_cost_weight: float, observation_noise: float | ArrayLike, reset_noise_scale: float,
                         initial_action: float, driver: LinearDriverSpec | None,
-                        terminate_on_preload_loss: bool) -> tuple[spaces.Box, spaces.Box]:
+                        terminate_on_preload_loss: bool, allow_large_dt: bool) -> tuple[spaces.Box, spaces.Box]:
         """Validate the arguments (ValueError / TypeError naming the argument and what is
         allowed) and set the task's attributes; returns (action space, observation space) of
         one env."""
@@ -137,6 +139,10 @@ class StiffnessSchedulingTask:
             raise ValueError(f"dt = {self.dt} s is too large for the drivers' lag: RK4 needs dt <= "
                              f"{self.actuators.max_stable_step('rk4'):.4g} s")
         self.force_min, self.force_max = driver.force_min, driver.force_max
+        # the exact angle drive holds the drive joint; the stiffest body is every leg at force_max
+        self.allow_large_dt = bool(allow_large_dt)
+        check_time_step(self.dt, self.fish, fluid, drive=AngleDrive(self.drive_amplitude, 1.0),
+                        force=self.force_max, actuators=self.actuators, allow_large_dt=self.allow_large_dt)
 
         self.modal_analysis = ModalAnalysis(self.fish, "free", "held", fluid)
         self.tunable_band: Band = self.modal_analysis.band()
@@ -223,6 +229,15 @@ class StiffnessSchedulingTask:
         f = np.asarray(force, dtype=float)
         a = 2.0 * (f - self.force_min) / (self.force_max - self.force_min) - 1.0
         return float(a) if a.ndim == 0 else a
+
+    @staticmethod
+    def _refuse_complex_or_bool(name: str, action: object) -> None:
+        """ValueError for complex or boolean actions: numpy casts complex to float with only a
+        warning (dropping the imaginary part) and booleans to 0/1; only real numbers are actions."""
+        raw = np.asarray(action) if not isinstance(action, str) else None
+        if raw is not None and (np.iscomplexobj(raw) or holds_bool(action) or holds_bool(raw)
+                                or (raw.dtype == object and any(isinstance(v, complex) for v in raw.flat))):
+            raise ValueError(f"{name} must be real numbers in [-1, 1] (not complex or boolean), got {action!r}")
 
     def _out_of_range_message(self, where: str, value: float) -> str:
         return (f"{where} = {value:.6g} is outside [-1, 1] (the driver range "

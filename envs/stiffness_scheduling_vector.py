@@ -125,7 +125,8 @@ class StiffnessSchedulingVectorEnv(StiffnessSchedulingTask, VectorEnv):
     ``frequency_profile``, ``frequency_band``, ``switch_interval``, ``control_period``, ``dt``,
     ``episode_duration``, ``forward_reward_weight``, ``power_cost_weight``,
     ``observation_noise``, ``reset_noise_scale``, ``initial_action``, ``driver``,
-    ``terminate_on_preload_loss``, ``render_mode``; same defaults and checks; see its table),
+    ``terminate_on_preload_loss``, ``render_mode``, ``allow_large_dt``; same defaults and checks;
+    see its table),
     and:
 
     | Parameter        | Type                      | Default                   | Description |
@@ -177,6 +178,7 @@ class StiffnessSchedulingVectorEnv(StiffnessSchedulingTask, VectorEnv):
         render_mode: str | None = None,
         rerun_path: Any = None,
         rerun_rate_hz: float = 50.0,
+        allow_large_dt: bool = False,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         threads: int | None = None,
     ) -> None:
@@ -203,7 +205,7 @@ class StiffnessSchedulingVectorEnv(StiffnessSchedulingTask, VectorEnv):
         single_action, single_obs = self._configure_task(
             fish, fluid, drive_amplitude, frequency_profile, frequency_band, switch_interval, control_period, dt,
             episode_duration, forward_reward_weight, power_cost_weight, observation_noise, reset_noise_scale,
-            initial_action, driver, terminate_on_preload_loss)
+            initial_action, driver, terminate_on_preload_loss, allow_large_dt)
         K = self.num_envs
         self.single_action_space = single_action
         self.single_observation_space = single_obs
@@ -216,7 +218,7 @@ class StiffnessSchedulingVectorEnv(StiffnessSchedulingTask, VectorEnv):
         self._batch = BatchSimulator(self.fish_model, fluid=self.fluid, drives=[placeholder] * K,
                                      forces=[self._force0] * K, dt=self.dt, actuators=self.actuators,
                                      preload="stop" if self.terminate_on_preload_loss else "record",
-                                     threads=threads)
+                                     threads=threads, allow_large_dt=self.allow_large_dt)
         self._rngs: list[np.random.Generator | None] = [None] * K
         self._seeds: list[int | None] = [None] * K
         self._profiles: list[FrequencyProfile | None] = [None] * K
@@ -395,6 +397,7 @@ class StiffnessSchedulingVectorEnv(StiffnessSchedulingTask, VectorEnv):
     # ------------------------------------------------------------------ step
     def _check_actions(self, actions: ArrayLike, stepped: NDArray[np.bool_]) -> NDArray[np.float64]:
         K, n = self.num_envs, self.n_modules
+        self._refuse_complex_or_bool("actions", actions)
         try:
             a = np.asarray(actions, dtype=float)
         except (TypeError, ValueError):

@@ -132,6 +132,13 @@ def test_make_vec_gives_the_native_env_with_the_single_envs_spaces(fish_model) -
     assert vec.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     assert vec.spec is not None and vec.spec.id == ENV_ID
     vec.close()
+    sync = gym.make_vec(ENV_ID, num_envs=2, fish=fish_model, episode_duration=0.5, backend="sync",
+                        autoreset_mode=AutoresetMode.SAME_STEP)
+    assert isinstance(sync, gym.vector.SyncVectorEnv) and sync.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
+    sync.close()
+    for kwargs, match in (({"backend": "gpu"}, "backend must be one of"), ({"backend": "sync", "threads": 2}, "native")):
+        with pytest.raises(ValueError, match=match):
+            gym.make_vec(ENV_ID, num_envs=2, fish=fish_model, **kwargs)
 
 
 def test_checker_style_checks(fish_model) -> None:
@@ -223,7 +230,8 @@ def test_bad_input_is_refused_and_nothing_is_lost(fish_model) -> None:
     bad[1, 2] = np.nan
     for actions, match in ((np.zeros((3, 4)), r"shape \(2, 4\)"), (bad, r"actions\[1, 2\] = nan"),
                            (np.full((2, 4), 1.5), r"actions\[0, 0\] = 1.5 is outside \[-1, 1\]"),
-                           ("x", "numbers in")):
+                           ("x", "numbers in"), (np.zeros((2, 4), dtype=complex), "not complex or boolean"),
+                           (np.zeros((2, 4), dtype=bool), "not complex or boolean")):
         with pytest.raises(ValueError, match=match):
             vec.step(actions)
     np.testing.assert_array_equal(vec.state, before)
