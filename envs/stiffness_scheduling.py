@@ -179,7 +179,8 @@ class StiffnessSchedulingEnv(StiffnessSchedulingTask, gym.Env, EzPickle):
     ## Version History
     * v0: initial version (free-swimming fish, exact angle drive, random piecewise-constant
       drive frequency, lagging rate-limited drivers); ``render_mode="rerun"`` (same dynamics, no
-      version bump: recording does not change episodes).
+      version bump: recording does not change episodes); the native vector entry point
+      (:class:`envs.stiffness_scheduling_vector.StiffnessSchedulingVectorEnv`: the same episodes).
     """
 
     metadata = {"render_modes": ["rgb_array", "rerun"], "render_fps": 10}

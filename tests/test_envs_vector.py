@@ -3,8 +3,8 @@
 Reference: ``gymnasium.make_vec(ENV_ID, ..., vectorization_mode="sync")``, K single envs stepped
 one after another (the single env is itself held to the Simulator's step by tests/test_envs.py).
 With the same seeds and actions every sub-env must give the same episode: observations before
-the float32 cast, rewards and info numbers to 1e-9 (seen: ~1e-13, the batch engine's RK4 is the
-single Simulator's arithmetic), terminations, truncations, info keys, masks and strings exactly,
+the float32 cast, rewards and info numbers to 1e-9 (seen: 6e-14 in observations, 1e-15 in
+rewards and infos, absolute), terminations, truncations, info keys, masks and strings exactly,
 over short episodes with several drive-frequency switches, truncations and one fish driven into
 a lost preload, in both autoreset modes.
 """
@@ -115,6 +115,31 @@ def test_native_equals_sync_step_for_step(mode, fish_model) -> None:
     assert mode == AutoresetMode.SAME_STEP or seen_reset_row >= 2
     assert {p.times for p in native.unwrapped.frequency_profiles} == {p.times for p in sync.get_attr("frequency_profile")}
     assert all(len(p.times) >= 3 for p in native.unwrapped.frequency_profiles)  # switches inside the episode
+    native.close()
+    sync.close()
+
+
+def test_a_diverging_fish_terminates_alone_as_in_the_single_env(fish_model) -> None:
+    """A 1.2 rad drive at 1.8 Hz (preload checks off) throws sub-env 2 (seed 0 + 2) out of its
+    module angle range in its first step: "diverged" with the single env's SimulationError
+    text, the others go on, and the next step restarts it, all as the sync env does."""
+    native, sync = _pair(fish_model, AutoresetMode.NEXT_STEP, drive_amplitude=1.2, frequency_profile=1.8,
+                         terminate_on_preload_loss=False, episode_duration=1.0)
+    native.reset(seed=0)
+    sync.reset(seed=0)
+    actions = np.ones((K, 4), dtype=np.float32)
+    actions[1] = -1.0
+    reasons = []
+    for step in range(4):
+        out_n, out_s = native.step(actions), sync.step(actions)
+        np.testing.assert_allclose(native.unwrapped.raw_observations(), _sync_raw(sync), rtol=TOL, atol=TOL)
+        np.testing.assert_allclose(out_n[1], out_s[1], rtol=TOL, atol=TOL)
+        for a, b in zip(out_n[2:4], out_s[2:4]):
+            np.testing.assert_array_equal(a, b)
+        _assert_info_equal(out_n[4], out_s[4], f"step {step}")
+        reasons.append((list(out_n[4]["termination_reason"]), list(out_n[4].get("_frequency_profile", []))))
+    assert reasons[0] == (["", "", "diverged"], [])
+    assert reasons[1] == (["", "", ""], [False, False, True])  # sub-env 2 restarted (its reset info)
     native.close()
     sync.close()
 
