@@ -25,6 +25,7 @@ import envs
 from envs.stiffness_scheduling import StiffnessSchedulingEnv
 from envs.stiffness_scheduling_vector import StiffnessSchedulingVectorEnv
 from fishsim.body import build_model, default_fish
+from fishsim.drive import FrequencyProfile
 
 pytest.importorskip("numba")
 
@@ -217,6 +218,15 @@ def test_seeding_matches_single_envs(fish_model) -> None:
     obs_int, _ = vec.reset(seed=7)
     np.testing.assert_array_equal(obs_int[1], StiffnessSchedulingEnv(fish_model, **kwargs).reset(seed=8)[0])
     assert vec.unwrapped.np_random_seed == (7, 8, 9)
+    profiles = [1.7, FrequencyProfile((0.0, 1.0), (1.6, 2.0)), None]
+    obs_opt, info_opt = vec.reset(seed=4, options={"frequency_profile": profiles})
+    for k in range(3):
+        single_obs, single_info = StiffnessSchedulingEnv(fish_model, **kwargs).reset(
+            seed=4 + k, options={"frequency_profile": profiles[k]})
+        np.testing.assert_array_equal(obs_opt[k], single_obs)
+        assert info_opt["frequency_profile"][k] == single_info["frequency_profile"]
+    _, info_all = vec.reset(options={"frequency_profile": 1.9})
+    assert all(p.frequencies == (1.9,) for p in info_all["frequency_profile"])
     vec.close()
 
 
