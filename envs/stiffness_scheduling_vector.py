@@ -241,7 +241,7 @@ class StiffnessSchedulingVectorEnv(StiffnessSchedulingTask, VectorEnv):
 
     @property
     def np_random_seed(self) -> tuple[int | None, ...]:
-        """The seeds of the sub-envs' generators (-1 where unknown, as Gymnasium's)."""
+        """The seeds of the sub-envs' generators (drawn by Gymnasium for those seeded randomly)."""
         self.np_random  # noqa: B018  (creates the missing generators)
         return tuple(self._seeds)
 
