@@ -1,6 +1,8 @@
-"""fishsim's vector entry point: process-parallel envs whose dead workers are reported.
+"""fishsim's vector entry point, and process-parallel envs whose dead workers are reported.
 
-``gymnasium.make_vec("fishsim/StiffnessScheduling-v0", num_envs=8)`` builds a
+``gymnasium.make_vec("fishsim/StiffnessScheduling-v0", num_envs=K)`` calls :func:`make_vector_env`:
+by default the native vector env (:class:`envs.stiffness_scheduling_vector.StiffnessSchedulingVectorEnv`,
+all K fish in one compiled call per step); ``backend="async"`` builds a
 :class:`FishAsyncVectorEnv` (one process per sub-env, as Gymnasium's ``AsyncVectorEnv``). When
 a worker process dies (killed, out of memory, a crash in native code) Gymnasium's own class
 fails with a bare ``BrokenPipeError`` or ``EOFError`` on the next ``step``, ``reset`` or
@@ -98,19 +100,34 @@ class FishAsyncVectorEnv(AsyncVectorEnv):
             self._shut_down()
 
 
-def make_vector_env(num_envs: int = 1, *, asynchronous: bool = True, **env_kwargs: Any) -> gym.vector.VectorEnv:
+BACKENDS = ("native", "async", "sync")
+
+
+def make_vector_env(num_envs: int = 1, *, backend: str = "native", **env_kwargs: Any) -> gym.vector.VectorEnv:
     """The vector entry point of ``fishsim/StiffnessScheduling-v0`` (``gymnasium.make_vec``).
 
     Args:
         num_envs: number of sub-envs (>= 1); sub-env k is seeded seed + k on reset.
-        asynchronous: one worker process per sub-env (:class:`FishAsyncVectorEnv`, default) or
-            all in this process (``SyncVectorEnv``).
-        env_kwargs: passed to every :class:`envs.stiffness_scheduling.StiffnessSchedulingEnv`.
+        backend: "native" (default): :class:`envs.stiffness_scheduling_vector.StiffnessSchedulingVectorEnv`,
+            every sub-env's fish in one compiled call per step (``autoreset_mode`` and ``threads``
+            go to it); "async": one worker process per sub-env (:class:`FishAsyncVectorEnv`);
+            "sync": all in this process (``SyncVectorEnv``); for these two ``autoreset_mode`` goes
+            to the vector env.
+        env_kwargs: the env's arguments (:class:`envs.stiffness_scheduling.StiffnessSchedulingEnv`).
     """
     from envs.stiffness_scheduling import StiffnessSchedulingEnv
+    from envs.stiffness_scheduling_vector import StiffnessSchedulingVectorEnv
 
     if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
         raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
     env_kwargs.pop("max_episode_steps", None)  # the env truncates itself at episode_duration
+    if backend == "native":
+        return StiffnessSchedulingVectorEnv(num_envs, **env_kwargs)
+    vector_kwargs = {"autoreset_mode": env_kwargs.pop("autoreset_mode")} if "autoreset_mode" in env_kwargs else {}
+    if "threads" in env_kwargs:
+        raise ValueError(f"threads is the native backend's (numba threads); backend={backend!r} runs one env "
+                         "per sub-env")
     fns = [lambda: StiffnessSchedulingEnv(**env_kwargs) for _ in range(num_envs)]
-    return FishAsyncVectorEnv(fns) if asynchronous else SyncVectorEnv(fns)
+    return FishAsyncVectorEnv(fns, **vector_kwargs) if backend == "async" else SyncVectorEnv(fns, **vector_kwargs)
