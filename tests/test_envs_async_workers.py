@@ -21,7 +21,7 @@ ENV_ID = "fishsim/StiffnessScheduling-v0"
 
 @pytest.mark.parametrize("when", ["step", "reset"])
 def test_dead_worker_is_named_and_the_others_are_stopped(when: str) -> None:
-    vec = gym.make_vec(ENV_ID, num_envs=3, episode_duration=0.3)
+    vec = gym.make_vec(ENV_ID, num_envs=3, episode_duration=0.3, backend="async")
     assert isinstance(vec.unwrapped, FishAsyncVectorEnv)
     try:
         vec.reset(seed=0)
@@ -47,7 +47,7 @@ def test_actions_must_be_real_numbers(action) -> None:
 
 
 def test_close_after_a_worker_died_stops_the_others() -> None:
-    vec = gym.make_vec(ENV_ID, num_envs=2, episode_duration=0.3)
+    vec = gym.make_vec(ENV_ID, num_envs=2, episode_duration=0.3, backend="async")
     vec.reset(seed=0)
     os.kill(vec.unwrapped.processes[0].pid, signal.SIGKILL)
     time.sleep(0.2)
