@@ -4,9 +4,12 @@
 
 * ``fishsim/StiffnessScheduling-v0`` and ``-v1``: :class:`envs.stiffness_scheduling.StiffnessSchedulingEnv`,
   command the modules' internal forces while the drive frequency changes (v1: the task where
-  matching the stiffness to the drive pays, see the class docstring's Version History).
+  matching the stiffness to the drive pays, see the class docstring's Version History); their
+  vector entry point (``gymnasium.make_vec``) is
+  :class:`envs.stiffness_scheduling_vector.StiffnessSchedulingVectorEnv`, all sub-envs' fish in
+  one compiled call per step.
 * ``fishsim/Steering-v0``: :class:`envs.steering.SteeringEnv`, follow a target heading with the
-  common and differential forces of each module's two legs.
+  common and differential forces of each module's two legs (vector entry point: worker processes).
 
 ``import fishsim`` registers the same ids (see :mod:`fishsim.registration`); Gymnasium imports
 ``envs`` when an environment is made.

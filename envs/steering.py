@@ -31,7 +31,6 @@ from scipy.optimize import brentq
 
 from envs.stiffness_scheduling import ControlPeriod, StiffnessSchedulingEnv
 from fishsim.raprpm import ModuleGeometry
-from fishsim.schedule.base import holds_bool
 
 __all__ = ["SteeringEnv", "TargetProfile", "bias_angle", "wrap_angle", "random_target_profile"]
 
@@ -223,6 +222,7 @@ class SteeringEnv(StiffnessSchedulingEnv):
         if not np.all(np.isfinite(noise)) or np.any(noise < 0):
             raise ValueError("observation_noise must be finite and >= 0 (standard deviations)")
         self.observation_noise = noise
+        self._noisy = bool(np.any(noise > 0))
         self._target_times = np.zeros(1)
         self._targets = np.zeros(1)
         self._differential = np.zeros(n)
@@ -249,11 +249,7 @@ class SteeringEnv(StiffnessSchedulingEnv):
 
     def _check_action(self, action: ArrayLike) -> NDArray[np.float64]:
         n = self.n_modules
-        raw = np.asarray(action) if not isinstance(action, str) else None
-        # as v0: complex values and booleans are refused, only real numbers are actions
-        if raw is not None and (np.iscomplexobj(raw) or holds_bool(action) or holds_bool(raw)
-                                or (raw.dtype == object and any(isinstance(v, complex) for v in raw.flat))):
-            raise ValueError(f"action must be real numbers in [-1, 1] (not complex or boolean), got {action!r}")
+        self._refuse_complex_or_bool("action", action)
         try:
             a = np.asarray(action, dtype=float)
         except (TypeError, ValueError):

@@ -127,6 +127,8 @@ class GymnasiumVecEnv(VecEnv):
         self.venv.close()
 
     def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        if attr_name == "render_mode":  # a vector env has one render mode for all its sub-envs
+            return [getattr(self.venv, "render_mode", None) for _ in self._get_indices(indices)]
         values = list(self.venv.get_attr(attr_name))
         return [values[i] for i in self._get_indices(indices)]
 

@@ -1,6 +1,8 @@
-"""fishsim's vector entry point: process-parallel envs whose dead workers are reported.
+"""fishsim's vector entry point, and process-parallel envs whose dead workers are reported.
 
-``gymnasium.make_vec("fishsim/StiffnessScheduling-v0", num_envs=8)`` builds a
+``gymnasium.make_vec("fishsim/StiffnessScheduling-v0", num_envs=K)`` calls :func:`make_vector_env`:
+by default the native vector env (:class:`envs.stiffness_scheduling_vector.StiffnessSchedulingVectorEnv`,
+all K fish in one compiled call per step); ``backend="async"`` builds a
 :class:`FishAsyncVectorEnv` (one process per sub-env, as Gymnasium's ``AsyncVectorEnv``). When
 a worker process dies (killed, out of memory, a crash in native code) Gymnasium's own class
 fails with a bare ``BrokenPipeError`` or ``EOFError`` on the next ``step``, ``reset`` or
@@ -98,37 +100,50 @@ class FishAsyncVectorEnv(AsyncVectorEnv):
             self._shut_down()
 
 
-def make_vector_env(num_envs: int = 1, *, asynchronous: bool = True, autoreset_mode: Any = None,
-                    **env_kwargs: Any) -> gym.vector.VectorEnv:
-    """The vector entry point of ``fishsim/StiffnessScheduling-v0`` and ``-v1`` (``gymnasium.make_vec``).
+BACKENDS = ("native", "async", "sync")
+
+
+def make_vector_env(num_envs: int = 1, *, backend: str = "native", **env_kwargs: Any) -> gym.vector.VectorEnv:
+    """The vector entry point of ``fishsim/StiffnessScheduling-v0`` (``gymnasium.make_vec``).
 
     Args:
         num_envs: number of sub-envs (>= 1); sub-env k is seeded seed + k on reset.
-        asynchronous: one worker process per sub-env (:class:`FishAsyncVectorEnv`, default) or
-            all in this process (``SyncVectorEnv``).
-        autoreset_mode: Gymnasium's ``AutoresetMode`` (None: its default, NEXT_STEP);
-            ``fishsim train`` asks for SAME_STEP, the contract Stable-Baselines3 steps by.
-        env_kwargs: passed to every :class:`envs.stiffness_scheduling.StiffnessSchedulingEnv`.
+        backend: "native" (default): :class:`envs.stiffness_scheduling_vector.StiffnessSchedulingVectorEnv`,
+            every sub-env's fish in one compiled call per step (``autoreset_mode`` and ``threads``
+            go to it); "async": one worker process per sub-env (:class:`FishAsyncVectorEnv`);
+            "sync": all in this process (``SyncVectorEnv``); for these two ``autoreset_mode`` goes
+            to the vector env.
+        env_kwargs: the env's arguments (:class:`envs.stiffness_scheduling.StiffnessSchedulingEnv`).
     """
     from envs.stiffness_scheduling import StiffnessSchedulingEnv
+    from envs.stiffness_scheduling_vector import StiffnessSchedulingVectorEnv
 
-    return _make(StiffnessSchedulingEnv, num_envs, asynchronous, autoreset_mode, env_kwargs)
-
-
-def make_steering_vector_env(num_envs: int = 1, *, asynchronous: bool = True, autoreset_mode: Any = None,
-                             **env_kwargs: Any) -> gym.vector.VectorEnv:
-    """The vector entry point of ``fishsim/Steering-v0``: as :func:`make_vector_env` with
-    :class:`envs.steering.SteeringEnv` sub-envs."""
-    from envs.steering import SteeringEnv
-
-    return _make(SteeringEnv, num_envs, asynchronous, autoreset_mode, env_kwargs)
-
-
-def _make(env_class: type, num_envs: int, asynchronous: bool, autoreset_mode: Any,
-          env_kwargs: dict[str, Any]) -> gym.vector.VectorEnv:
     if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
         raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {list(BACKENDS)}, got {backend!r}")
     env_kwargs.pop("max_episode_steps", None)  # the env truncates itself at episode_duration
-    fns = [lambda: env_class(**env_kwargs) for _ in range(num_envs)]
-    mode = {} if autoreset_mode is None else {"autoreset_mode": autoreset_mode}
-    return FishAsyncVectorEnv(fns, **mode) if asynchronous else SyncVectorEnv(fns, **mode)
+    if backend == "native":
+        return StiffnessSchedulingVectorEnv(num_envs, **env_kwargs)
+    vector_kwargs = {"autoreset_mode": env_kwargs.pop("autoreset_mode")} if "autoreset_mode" in env_kwargs else {}
+    if "threads" in env_kwargs:
+        raise ValueError(f"threads is the native backend's (numba threads); backend={backend!r} runs one env "
+                         "per sub-env")
+    fns = [lambda: StiffnessSchedulingEnv(**env_kwargs) for _ in range(num_envs)]
+    return FishAsyncVectorEnv(fns, **vector_kwargs) if backend == "async" else SyncVectorEnv(fns, **vector_kwargs)
+
+
+def make_steering_vector_env(num_envs: int = 1, *, backend: str = "async", **env_kwargs: Any) -> gym.vector.VectorEnv:
+    """The vector entry point of ``fishsim/Steering-v0``: worker processes (``backend="async"``,
+    :class:`FishAsyncVectorEnv`) or this process (``"sync"``); there is no native steering vector
+    env yet. ``autoreset_mode`` goes to the vector env (``fishsim train`` asks for SAME_STEP)."""
+    from envs.steering import SteeringEnv
+
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    if backend not in ("async", "sync"):
+        raise ValueError(f"backend must be 'async' or 'sync' for fishsim/Steering-v0, got {backend!r}")
+    env_kwargs.pop("max_episode_steps", None)  # the env truncates itself at episode_duration
+    vector_kwargs = {"autoreset_mode": env_kwargs.pop("autoreset_mode")} if "autoreset_mode" in env_kwargs else {}
+    fns = [lambda: SteeringEnv(**env_kwargs) for _ in range(num_envs)]
+    return FishAsyncVectorEnv(fns, **vector_kwargs) if backend == "async" else SyncVectorEnv(fns, **vector_kwargs)
