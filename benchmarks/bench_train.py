@@ -5,6 +5,7 @@ vector env and SB3's own SubprocVecEnv, and PPO's update share (needs the ``rl``
 
 Rows (env steps per wall second, all sub-envs together; median of ``--repeats``):
 
+* ``native vector env``: the id's vector entry point (all fish in one compiled call per step).
 * ``gymnasium async``: ``make_vec(..., "async")`` stepped with random actions (SAME_STEP autoreset).
 * ``adapter over async``: the same vector env through :class:`envs.vec_adapter.GymnasiumVecEnv`
   (what ``fishsim train`` steps): the adapter's own overhead is the ratio to the row above.
@@ -24,7 +25,6 @@ import time
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import envs  # noqa: E402,F401
@@ -54,13 +54,15 @@ def main() -> None:
     parser.add_argument("--num-envs", type=int, default=2)
     args = parser.parse_args()
     n, rng = args.num_envs, np.random.default_rng(0)
-    rows: dict[str, list[float]] = {"gymnasium async": [], "adapter over async": [], "SB3 SubprocVecEnv": [],
+    rows: dict[str, list[float]] = {"native vector env": [], "gymnasium async": [], "adapter over async": [], "SB3 SubprocVecEnv": [],
                                     "PPO learn (adapter)": []}
+    native = make_vector_env(ENV_ID, n, {}, "vector_entry_point")
     raw = make_vector_env(ENV_ID, n, {}, "async")
     adapted = GymnasiumVecEnv(make_vector_env(ENV_ID, n, {}, "async"))
     sb3 = make_vec_env(ENV_ID, n_envs=n, seed=0, vec_env_cls=SubprocVecEnv)
     try:
         for _ in range(args.repeats):  # interleaved, so load changes hit every row alike
+            rows["native vector env"].append(_rate(native.step, lambda: native.reset(seed=0), args.steps, n, rng))
             rows["gymnasium async"].append(_rate(raw.step, lambda: raw.reset(seed=0), args.steps, n, rng))
             rows["adapter over async"].append(_rate(adapted.step, adapted.reset, args.steps, n, rng))
             rows["SB3 SubprocVecEnv"].append(_rate(sb3.step, sb3.reset, args.steps, n, rng))
@@ -71,6 +73,7 @@ def main() -> None:
             model.learn(total_timesteps=2 * 512 * n)
             rows["PPO learn (adapter)"].append(model.num_timesteps / (time.perf_counter() - t0))
     finally:
+        native.close()
         raw.close()
         adapted.close()
         sb3.close()

@@ -128,3 +128,22 @@ def policy_forces_figure(records: Mapping[str, tuple[np.ndarray, np.ndarray]], p
     axes[-1].legend(fontsize=7, markerscale=4)
     fig.suptitle(title)
     return fig
+
+
+def heading_figure(traces: Mapping[str, np.ndarray], title: str = "heading against target"):
+    """Heading (deg) against time per policy, with the target heading: ``traces`` maps a policy
+    name to rows (time s, heading rad, target rad), (T, 3)."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8.0, 4.2), layout="constrained")
+    ax = fig.add_subplot()
+    first = next(iter(traces.values()))
+    ax.step(first[:, 0], np.degrees(first[:, 2]), "k--", where="post", lw=1.4, label="target heading")
+    for k, (name, rows) in enumerate(traces.items()):
+        ax.plot(rows[:, 0], np.degrees(rows[:, 1]), color=f"C{k}", lw=1.5, label=name)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("heading (deg, counter-clockwise > 0)")
+    ax.set_title(title)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return fig

@@ -4,6 +4,7 @@
     python -m envs.report compare --out PNG RUN_DIR=LABEL [RUN_DIR=LABEL ...]   # ablation: held-out curves
     python -m envs.report forces --policy-file FILE --out PNG [--episodes 4 --seed 5000]
     python -m envs.report margin --policy-file FILE [--episodes 16 --seed 5000]   # paired margins
+    python -m envs.report heading --policy-file FILE --out PNG [--seed 5000]     # Steering-v0: heading traces
 
 ``margin`` runs the policy and its env's baselines on the same seeded episodes and prints the
 policy's return minus each baseline's, episode by episode: mean ± std and wins.
@@ -88,7 +89,36 @@ def main(argv: Sequence[str] | None = None) -> int:
     p_margin.add_argument("--policy-file", required=True)
     p_margin.add_argument("--episodes", type=int, default=16)
     p_margin.add_argument("--seed", type=int, default=5000)
+    p_heading = sub.add_parser("heading", help="Steering-v0: heading against target over one episode per policy")
+    p_heading.add_argument("--policy-file", required=True)
+    p_heading.add_argument("--out", required=True)
+    p_heading.add_argument("--seed", type=int, default=5000)
     args = parser.parse_args(argv)
+    if args.what == "heading":
+        from envs.plots import heading_figure
+        from envs.steering_baselines import HeadingController, StraightMatched
+
+        policy = load_policy(args.policy_file)
+        traces = {}
+        for name, p in (("HeadingController", HeadingController), ("StraightMatched", StraightMatched),
+                        (policy.name, policy)):
+            env = gym.make(policy.env_id, **policy.env_kwargs)
+            try:
+                agent = p(env) if isinstance(p, type) else p
+                obs, info = env.reset(seed=args.seed)
+                agent.reset(args.seed)
+                rows = [(info["time"], info["heading"], info["target_heading"])]
+                while True:
+                    obs, _, terminated, truncated, info = env.step(agent(obs))
+                    rows.append((info["time"], info["heading"], info["target_heading"]))
+                    if terminated or truncated:
+                        break
+                traces[name] = np.array(rows)
+            finally:
+                env.close()
+        _save(heading_figure(traces, title=f"{policy.env_id}, seed {args.seed}"), args.out)
+        print(f"wrote {args.out}")
+        return 0
     if args.what == "margin":
         from envs.evaluate import default_baselines, evaluate
 

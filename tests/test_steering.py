@@ -235,3 +235,24 @@ def test_steering_vector_env_with_episodes_of_different_target_counts() -> None:
     assert len({len(p.times) for p in profiles}) > 1, [p.times for p in profiles]
     vec.step(np.zeros((2, 8), dtype=np.float32))
     vec.close()
+
+
+def test_report_heading_and_evaluate_a_steering_policy_file(tmp_path, capsys) -> None:
+    """A Steering-v0 policy file (random weights, 26 -> 8) runs beside HeadingController in
+    ``fishsim evaluate --policy-file`` and in ``python -m envs.report heading``."""
+    from envs import report
+    from envs.policy_file import MLPPolicy
+    from fishsim.cli import main
+
+    rng = np.random.default_rng(0)
+    policy = MLPPolicy((rng.normal(size=(26, 8)).astype(np.float32) * 0.1,), (np.zeros(8, dtype=np.float32),),
+                       np.zeros(26), np.ones(26), 10.0, 1e-8, "tanh", ENV_ID, {"episode_duration": 0.5}, "Random")
+    path = policy.save(tmp_path / "steer.npz")
+    assert main(["evaluate", "--policy-file", str(path), "--episodes", "1", "--json"]) == 0
+    import json
+
+    rows = json.loads(capsys.readouterr().out)
+    assert [r["policy"] for r in rows] == ["HeadingController", "StraightMatched", "Random"]
+    assert all("heading_error_mean_deg" in r for r in rows)
+    assert report.main(["heading", "--policy-file", str(path), "--out", str(tmp_path / "h.png"), "--seed", "1"]) == 0
+    assert (tmp_path / "h.png").stat().st_size > 10_000

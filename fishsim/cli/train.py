@@ -45,13 +45,17 @@ from fishsim.registration import ENV_IDS, STIFFNESS_SCHEDULING_V1_ID
 @click.option("--init-steps", type=click.IntRange(min=1), default=10_000, show_default=True,
               help="Env steps of the baseline to clone.")
 @click.option("--learning-rate", type=float, default=3e-4, show_default=True, help="Adam step size.")
+@click.option("--vectorization-mode", type=click.Choice(("auto", "vector_entry_point", "async", "sync")),
+              default="auto", show_default=True,
+              help="auto: the id's vector entry point (the native vector env for StiffnessScheduling), else "
+                   "async worker processes (sync for one env).")
 @click.option("--env-kwargs", default="{}", show_default=True,
               help='Extra env constructor kwargs as JSON, e.g. \'{"episode_duration": 10.0}\'.')
 @click.option("--out", "out_dir", type=click.Path(file_okay=False), required=True, help="Output folder.")
 @click.option("--no-progress", is_flag=True, help="No progress bar.")
 def train_command(env_id, algo, timesteps, num_envs, seed, n_steps, batch_size, eval_every, eval_episodes,
                   eval_seed, checkpoint_every, use_sde, sde_sample_freq, log_std_init, init_from, init_steps,
-                  learning_rate, env_kwargs, out_dir, no_progress):
+                  learning_rate, vectorization_mode, env_kwargs, out_dir, no_progress):
     """Train PPO on ENV and write the policy file, logs, checkpoints and learning curve to --out."""
     try:
         kwargs = json.loads(env_kwargs)
@@ -74,6 +78,7 @@ def train_command(env_id, algo, timesteps, num_envs, seed, n_steps, batch_size, 
                          eval_episodes=eval_episodes, eval_seed=eval_seed, checkpoint_every=checkpoint_every,
                          use_sde=use_sde, sde_sample_freq=sde_sample_freq, init_from=init_from,
                          init_steps=init_steps, learning_rate=learning_rate,
+                         vectorization_mode=None if vectorization_mode == "auto" else vectorization_mode,
                          log_std_init=(-2.5 if use_sde else -1.0) if log_std_init is None else log_std_init)
     result = train(config, out_dir, progress=not no_progress, log=lambda msg: click.echo(msg, err=True))
     click.echo(f"policy: {result.policy_path}")
