@@ -11,7 +11,8 @@ Rows (env steps per wall second, all sub-envs together; median of ``--repeats``)
   (what ``fishsim train`` steps): the adapter's own overhead is the ratio to the row above.
 * ``SB3 SubprocVecEnv``: SB3's own sub-process vector env of the same env (the peer).
 * ``PPO learn``: ``fishsim train``'s PPO (n_steps 512 per env, 10 epochs) on the adapter for
-  two rollouts: env stepping plus policy inference plus the updates.
+  two rollouts: env stepping plus policy inference plus the updates, over the async and over
+  the native vector env.
 
 The env is ``fishsim/StiffnessScheduling-v1`` (20 s episodes, 200 steps each).
 """
@@ -55,7 +56,7 @@ def main() -> None:
     args = parser.parse_args()
     n, rng = args.num_envs, np.random.default_rng(0)
     rows: dict[str, list[float]] = {"native vector env": [], "gymnasium async": [], "adapter over async": [], "SB3 SubprocVecEnv": [],
-                                    "PPO learn (adapter)": []}
+                                    "PPO learn (adapter over async)": [], "PPO learn (adapter over native)": []}
     native = make_vector_env(ENV_ID, n, {}, "vector_entry_point")
     raw = make_vector_env(ENV_ID, n, {}, "async")
     adapted = GymnasiumVecEnv(make_vector_env(ENV_ID, n, {}, "async"))
@@ -66,12 +67,18 @@ def main() -> None:
             rows["gymnasium async"].append(_rate(raw.step, lambda: raw.reset(seed=0), args.steps, n, rng))
             rows["adapter over async"].append(_rate(adapted.step, adapted.reset, args.steps, n, rng))
             rows["SB3 SubprocVecEnv"].append(_rate(sb3.step, sb3.reset, args.steps, n, rng))
-        norm = VecNormalize(adapted, gamma=0.98)
-        for _ in range(args.repeats):
-            model = PPO("MlpPolicy", norm, n_steps=512, batch_size=128, gamma=0.98, seed=0, device="cpu")
-            t0 = time.perf_counter()
-            model.learn(total_timesteps=2 * 512 * n)
-            rows["PPO learn (adapter)"].append(model.num_timesteps / (time.perf_counter() - t0))
+        import torch
+
+        torch.set_num_threads(1)  # as fishsim train
+        native_adapted = GymnasiumVecEnv(make_vector_env(ENV_ID, n, {}, "vector_entry_point"))
+        for label, vec in (("PPO learn (adapter over async)", adapted), ("PPO learn (adapter over native)", native_adapted)):
+            norm = VecNormalize(vec, gamma=0.98)
+            for _ in range(args.repeats):
+                model = PPO("MlpPolicy", norm, n_steps=512, batch_size=128, gamma=0.98, seed=0, device="cpu")
+                t0 = time.perf_counter()
+                model.learn(total_timesteps=2 * 512 * n)
+                rows[label].append(model.num_timesteps / (time.perf_counter() - t0))
+        native_adapted.close()
     finally:
         native.close()
         raw.close()
