@@ -55,12 +55,14 @@ def test_policy_file_round_trip_and_errors(tmp_path) -> None:
         MLPPolicy(policy.weights[::-1], policy.biases[::-1], policy.obs_mean, policy.obs_var, 10.0, 1e-8, "tanh", "x")
 
 
-def test_shipped_policy_loads_and_evaluates_deterministically() -> None:
-    """policies/stiffness_v1_ppo.npz: small (< 64 kB), trained on StiffnessScheduling-v1, and two
+@pytest.mark.parametrize("path, env_id", [(SHIPPED, envs.STIFFNESS_SCHEDULING_V1_ID),
+                                           (SHIPPED.with_name("steering_ppo.npz"), envs.STEERING_ID)])
+def test_shipped_policy_loads_and_evaluates_deterministically(path, env_id) -> None:
+    """policies/*.npz: small (< 64 kB), trained on their env by ``fishsim train``, and two
     evaluations of the same seeded episode give the same return to the last bit."""
-    assert SHIPPED.stat().st_size < 64_000
-    policy = load_policy(SHIPPED)
-    assert policy.env_id == envs.STIFFNESS_SCHEDULING_V1_ID
+    assert path.stat().st_size < 64_000
+    policy = load_policy(path)
+    assert policy.env_id == env_id
     assert policy.metadata["command"].startswith("fishsim train")
     kwargs = {**policy.env_kwargs, "episode_duration": 2.0}
     first, second = (evaluate((), n_episodes=1, seed=5000, env_kwargs=kwargs, env_id=policy.env_id, extra=[policy])
