@@ -5,8 +5,8 @@ The library is organised one concern per module (see ``shared/DESIGN.md``):
 problem), ``body`` (fish spec and Pinocchio model), ``hydro`` (fluid forces), ``drive`` (head
 drive), ``schedule`` (internal-force schedules and linear drivers), ``modes`` (wet modal
 analysis and force matching), ``sim`` (the simulator), ``scenario`` and ``experiments``
-(scenario files, sweeps, metrics), ``viz`` (Rerun recordings), ``plots`` and
-``plots_experiments`` (figures), ``cli`` (the ``fishsim`` command).
+(scenario files, sweeps, metrics), ``viz`` (Rerun recordings), ``plots`` (figures),
+``atomic`` (how every output file is written), ``cli`` (the ``fishsim`` command).
 
 ``import fishsim`` also registers the Gymnasium environments of the top-level ``envs``
 package by name (``fishsim/StiffnessScheduling-v0``) without importing it.

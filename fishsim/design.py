@@ -203,6 +203,10 @@ def design_geometry(r_a: float, r_b: float, l_0: float, leg_stiffness: float) ->
 
 
 # ---------------------------------------------------------------------- the problem
+DESIGN_LENGTH_RANGE_M = (1e-6, 100.0)
+"""Lengths (l_0 and the radius bounds) a design problem accepts, m: a micrometre to 100 m."""
+
+
 @dataclass(frozen=True)
 class DesignProblem:
     """Eq. 29's data (SI).
@@ -238,6 +242,12 @@ class DesignProblem:
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
             object.__setattr__(self, name, float(value))
+        low, high = DESIGN_LENGTH_RANGE_M
+        for name in ("l_0", "r_a_max", "r_b_max", "r_min"):
+            value = getattr(self, name)
+            if not low <= value <= high:  # outside it the closed forms under- or overflow
+                raise ValueError(f"{name} = {value:g} m is outside the lengths a module design may have, "
+                                 f"[{low:g}, {high:g}] m")
         _check_reading(self.reading)
         if self.r_min >= min(self.r_a_max, self.r_b_max):
             raise ValueError(

@@ -32,6 +32,7 @@ figures and design results): sections ``[design]`` and ``[outputs]`` only.
 from __future__ import annotations
 
 import math
+import os
 import sys
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
@@ -50,6 +51,13 @@ __all__ = ["ScenarioError", "Scenario", "ModuleScenario", "load_scenario", "pars
 class ScenarioError(ValueError):
     """An invalid scenario; the message names the file, the key and what is allowed."""
 
+
+_NAME_PATTERN = r"^[A-Za-z0-9_-][A-Za-z0-9_.-]*$"
+"""A scenario name is one folder name inside the results folder: letters, digits, '_', '-' and
+'.', not starting with '.' (so never '.', '..' or a hidden folder)."""
+
+MAX_SCENARIO_BYTES = 1_000_000
+"""Largest scenario file read, bytes (the shipped ones are under 2 kB)."""
 
 PositiveFloat = Annotated[float, Field(gt=0, allow_inf_nan=False)]
 NonNegativeFloat = Annotated[float, Field(ge=0, allow_inf_nan=False)]
@@ -245,7 +253,7 @@ class Scenario(_Section):
     """A whole experiment (see the module docstring)."""
 
     kind: Literal["swim"] = "swim"
-    name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$")] = "scenario"
+    name: Annotated[str, Field(min_length=1, max_length=100, pattern=_NAME_PATTERN)] = "scenario"
     description: str = ""
     fish: FishSection = FishSection()
     fluid: FluidSection = FluidSection()
@@ -329,7 +337,7 @@ class ModuleScenario(_Section):
     design results (:func:`fishsim.design.solve_design`) for each mu."""
 
     kind: Literal["module"]
-    name: Annotated[str, Field(min_length=1, max_length=100, pattern=r"^[A-Za-z0-9_.-]+$")] = "module"
+    name: Annotated[str, Field(min_length=1, max_length=100, pattern=_NAME_PATTERN)] = "module"
     description: str = ""
     design: DesignSection = DesignSection()
     outputs: ModuleOutputsSection = ModuleOutputsSection()
@@ -393,23 +401,61 @@ def parse_scenario(data: Any, source: str = "<scenario>") -> Scenario | ModuleSc
         return root.model_validate(data)
     except ValidationError as exc:
         raise _explain(exc, source, root) from None
-    except (TypeError, ValueError, RecursionError) as exc:  # anything pydantic lets through
+    except (TypeError, ValueError, ArithmeticError) as exc:  # anything pydantic lets through
         raise ScenarioError(f"{source}: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: nested too deeply (a scenario is sections of keys)") from None
 
 
 def load_scenario(path: str | Path) -> Scenario | ModuleScenario:
     """Read and validate a TOML scenario file.
 
+    Only a regular file of at most :data:`MAX_SCENARIO_BYTES` is read (a FIFO, a device such
+    as /dev/zero or a huge file would hang or fill memory).
+
     Raises:
-        ScenarioError: unreadable file, TOML syntax error, or invalid content.
+        ScenarioError: not a regular file, too large, unreadable, TOML syntax error, nesting too
+            deep, or invalid content.
     """
     path = Path(path)
-    try:
-        text = path.read_bytes().decode("utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: cannot read the scenario file ({exc})") from None
+    text = _read_scenario_text(path)
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    except RecursionError:
+        raise ScenarioError(f"{path}: not a scenario: nested too deeply") from None
     return parse_scenario(data, str(path))
+
+
+def _read_scenario_text(path: Path) -> str:
+    """The text of a scenario file: a regular file, at most MAX_SCENARIO_BYTES, UTF-8."""
+    import stat
+
+    try:
+        # O_NONBLOCK: opening a FIFO with no writer must not block; fstat then tells what it is
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror or exc})") from None
+    try:
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode):
+            raise ScenarioError(f"{path}: not a regular file (a scenario must be a .toml file, not a directory, "
+                                f"FIFO or device)")
+        if info.st_size > MAX_SCENARIO_BYTES:
+            raise ScenarioError(f"{path}: {info.st_size} bytes is larger than the {MAX_SCENARIO_BYTES} bytes a "
+                                f"scenario file may have")
+        with os.fdopen(fd, "rb", closefd=True) as fh:
+            fd = -1
+            data = fh.read(MAX_SCENARIO_BYTES + 1)
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read the scenario file ({exc.strerror or exc})") from None
+    finally:
+        if fd >= 0:
+            os.close(fd)
+    if len(data) > MAX_SCENARIO_BYTES:
+        raise ScenarioError(f"{path}: larger than the {MAX_SCENARIO_BYTES} bytes a scenario file may have")
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text ({exc})") from None

@@ -250,7 +250,7 @@ def test_real_runs_power_factor_shows_resonance() -> None:
 
 
 def test_best_force_per_frequency_maximises_or_minimises_and_skips_nan() -> None:
-    from fishsim.plots_experiments import best_force_per_frequency
+    from fishsim.plots import best_force_per_frequency
 
     forces = np.array([10.0, 20.0, 30.0])
     values = np.array([[1.0, 3.0, 2.0], [np.nan, 1.0, 5.0], [np.nan, np.nan, np.nan]])
@@ -261,7 +261,7 @@ def test_best_force_per_frequency_maximises_or_minimises_and_skips_nan() -> None
 def test_efficiency_figures_are_written_and_unknown_columns_refused(tmp_path) -> None:
     """Rows of a 2 x 2 grid (the efficiency columns only) give one PNG per shipped map; a
     column without a map is an error naming the known ones."""
-    from fishsim.plots_experiments import EFFICIENCY_MAPS, SHIPPED_EFFICIENCY_MAPS, write_efficiency_figures
+    from fishsim.plots import EFFICIENCY_MAPS, SHIPPED_EFFICIENCY_MAPS, write_efficiency_figures
 
     spec = default_fish(4, "free")
     rows = [{"frequency_hz": f, "force_n": g, **{c: 0.5 + 0.01 * g - 0.1 * f for c in EFFICIENCY_MAPS}}

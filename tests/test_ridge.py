@@ -19,7 +19,7 @@ from fishsim.body import default_fish
 from fishsim.experiments.ridge import RidgeResult, parabola_argmax, ridge_analysis
 from fishsim.experiments.sweep import ProcessExecutor, run_sweep
 from fishsim.modes import ModalAnalysis
-from fishsim.plots_experiments import grid_from_rows
+from fishsim.plots import grid_from_rows
 from fishsim.scenario import parse_scenario
 
 FREQS = [1.6, 1.8, 2.0]

@@ -208,7 +208,7 @@ def test_leg_colours_follow_the_leg_force(run, recording) -> None:
     packed = np.array(data["/fish/legs"]["LineStrips2D:colors"], dtype=np.uint32)  # (K, 2N)
     rgb = np.stack([(packed >> 24) & 255, (packed >> 16) & 255, (packed >> 8) & 255], axis=-1)
     force_max = max(fm.spec.force_range[1], float(tr.leg_force.max()))
-    expected = viz._leg_colours(tr.leg_force[idx].reshape(idx.size, -1), force_max)
+    expected = viz.leg_colours(tr.leg_force[idx].reshape(idx.size, -1), force_max)
     np.testing.assert_array_equal(rgb, expected)
     assert len({tuple(c) for c in rgb.reshape(-1, 3)}) > 4  # the force really varies the colour
 

@@ -11,6 +11,7 @@ imported at the bottom of this file, so the CLI stays a thin layer over the libr
 from __future__ import annotations
 
 import sys
+from concurrent.futures.process import BrokenProcessPool
 
 import click
 
@@ -48,12 +49,35 @@ def main(argv: list[str] | None = None) -> int:
     except USER_ERRORS as exc:
         print(f"fishsim: error: {_one_line(str(exc))}", file=sys.stderr)
         return 1
+    except BrokenProcessPool:
+        print("fishsim: error: a worker process died (killed, or out of memory); the runs that finished are "
+              "kept: continue with --resume", file=sys.stderr)
+        return 1
+    except OSError as exc:  # file system: unwritable folder, a file where a folder should be, full disk
+        print(f"fishsim: error: {_os_error_line(exc)}", file=sys.stderr)
+        return 1
+    except RuntimeError as exc:
+        from fishsim.sim.errors import SimulationError
+
+        if not isinstance(exc, SimulationError):
+            raise
+        print(f"fishsim: error: {_one_line(str(exc))}", file=sys.stderr)
+        return 1
     # standalone_mode=False returns the exit code of --help/--version as an int
     return result if isinstance(result, int) else 0
 
 
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
+
+
+def _os_error_line(exc: OSError) -> str:
+    """'<path>: <what the system said>' (both paths for a rename), one line."""
+    what = exc.strerror or str(exc) or type(exc).__name__
+    if exc.filename is None:
+        return _one_line(what)
+    paths = f"{exc.filename}" + (f" -> {exc.filename2}" if getattr(exc, "filename2", None) else "")
+    return _one_line(f"{paths}: {what}")
 
 
 from fishsim.cli import module as _module  # noqa: E402,F401

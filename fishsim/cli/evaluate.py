@@ -16,7 +16,7 @@ from fishsim.cli import app
 _POLICIES = ("fixed", "random", "matched")
 
 
-@app.command("evaluate")
+@app.command("evaluate", short_help="Evaluate the baseline policies on the stiffness env.")
 @click.option("--episodes", type=click.IntRange(min=1), default=5, show_default=True, help="Episodes per policy.")
 @click.option("--seed", type=int, default=0, show_default=True, help="First env seed (episode k uses seed + k).")
 @click.option("--duration", type=float, default=10.0, show_default=True, help="Episode duration (s).")

@@ -13,7 +13,7 @@ from fishsim.cli import app
 _CONDITIONS = [("clamped", "held"), ("clamped", "free"), ("free", "held"), ("free", "free")]
 
 
-@app.command("modes")
+@app.command("modes", short_help="Wet natural frequencies and the tunable first-mode band.")
 @click.argument("scenario_file", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--modules", "n_modules", type=click.IntRange(min=1, max=32), default=None,
               help="Number of RAPRPM modules N of the default fish (without SCENARIO_FILE) [4].")

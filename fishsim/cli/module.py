@@ -37,7 +37,7 @@ def _units_option(f):
     )(f)
 
 
-@app.command("stiffness")
+@app.command("stiffness", short_help="Exact stiffness K = K_a + K_p of one module.")
 @click.option("--ra", type=float, required=True, callback=_finite, help="Upper joint distance r_a (--units).")
 @click.option("--rb", type=float, required=True, callback=_finite, help="Lower joint distance r_b (--units).")
 @click.option("--l0", type=float, required=True, callback=_finite, help="Platform height l_0 (--units).")
@@ -93,7 +93,7 @@ def stiffness_command(ra, rb, l0, lc, leg_stiffness, force, force2, angle, units
         click.echo(f"{name:<{width}}  {value}")
 
 
-@app.command("design")
+@app.command("design", short_help="Solve the paper's module design problem (eq. 29).")
 @click.option("--mu", type=float, required=True, callback=_finite, help="Bound on ΔK_a/K_a0 over q in [0, 0.1] rad (> 0).")
 @click.option("--l0", type=float, default=None, callback=_finite, help="Platform height l_0 (--units) [288 mm].")
 @click.option("--ra-max", type=float, default=None, callback=_finite, help="Upper bound on r_a (--units) [100 mm].")
@@ -180,7 +180,7 @@ def design_command(mu, l0, ra_max, rb_max, r_min, leg_stiffness, force, reading,
         raise click.ClickException(res.message)
 
 
-@app.command("figures")
+@app.command("figures", short_help="Write the paper's module theory curves (figs. 6-9).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("figures"),
               show_default=True, help="Directory for the PNG files (created if missing).")
 def figures_command(out_dir: Path):

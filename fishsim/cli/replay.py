@@ -22,6 +22,9 @@ import click
 
 from fishsim.cli import app
 
+DEFAULT_RAMP_S = 1.0
+"""Default start-up ramp of ``fishsim record``, s (as the shipped scenarios' drive.ramp_s)."""
+
 _DEFAULT_URL = "rerun+http://127.0.0.1:9876/proxy"  # = fishsim.viz.viewer_url() (not imported at CLI load)
 
 
@@ -31,15 +34,19 @@ def _positive(ctx: click.Context, param: click.Parameter, value):
     return value
 
 
-@app.command("record")
+@app.command("record", short_help="Simulate the default fish and record it for Rerun.")
 @click.argument("out", required=False, type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--duration", type=float, default=3.0, show_default=True, callback=_positive, help="Simulated time, s.")
 @click.option("--frequency", type=float, default=1.9, show_default=True, callback=_positive,
               help="Drive frequency, Hz (1.9 Hz: at the default fish's first wet mode at 55 N, 1.88 Hz).")
 @click.option("--amplitude", type=float, default=0.3, show_default=True, callback=_positive, help="Drive angle amplitude, rad.")
+@click.option("--ramp", type=float, default=None,
+              help=f"Start-up ramp of the drive, s: its amplitude rises smoothly from 0, so the fish starts from rest "
+                   f"(0: full rate from t = 0). Default {DEFAULT_RAMP_S:g} s, at most a third of --duration.")
 @click.option("--force", type=float, default=55.0, show_default=True, callback=_positive,
               help="Internal force on every leg, N.")
-@click.option("--modules", type=int, default=4, show_default=True, help="Number of RAPRPM modules N (>= 1).")
+@click.option("--modules", type=click.IntRange(min=1), default=4, show_default=True,
+              help="Number of RAPRPM modules N (>= 1).")
 @click.option("--dt", type=float, default=2e-3, show_default=True, callback=_positive, help="RK4 time step, s.")
 @click.option("--rate", type=float, default=50.0, show_default=True, callback=_positive,
               help="Logging rate, samples per simulated second.")
@@ -50,7 +57,7 @@ def _positive(ctx: click.Context, param: click.Parameter, value):
 @click.option("--connect", "connect_url", is_flag=False, flag_value=_DEFAULT_URL, default=None,
               help=f"Also stream to a running viewer or `rerun --serve-grpc` at this gRPC URL "
                    f"(flag alone: {_DEFAULT_URL}).")
-def record_command(out: Path | None, duration: float, frequency: float, amplitude: float, force: float,
+def record_command(out: Path | None, duration: float, frequency: float, amplitude: float, ramp: float | None, force: float,
                    modules: int, dt: float, rate: float, fluid_arrows: bool, spawn: bool, port: int,
                    connect_url: str | None) -> None:
     """Simulate the default fish swimming and record it (OUT.rrd and/or a live viewer)."""
@@ -63,32 +70,40 @@ def record_command(out: Path | None, duration: float, frequency: float, amplitud
 
     if out is None and not spawn and connect_url is None:
         raise click.UsageError("give OUT.rrd, --spawn or --connect (where should the recording go?)")
-    # Every destination (path, URL, spawned viewer) is checked here, before the run.
+    if ramp is None:
+        ramp = min(DEFAULT_RAMP_S, duration / 3.0)
+    if not (0.0 <= ramp < duration):
+        raise click.BadParameter(f"must be >= 0 s and shorter than --duration ({duration:g} s), got {ramp:g}",
+                                 param_hint="'--ramp'")
+    from fishsim.cli.kernels import compile_kernel_once
+
+    compile_kernel_once()
+    # Every destination (path, URL, spawned viewer) is checked here, before the run. The .rrd
+    # is written to a temporary file that only a complete recording renames onto OUT.
     recording = viz.open_recording(out, spawn=spawn, connect_url=connect_url, port=port)
-    fish = default_fish(modules, "free")
-    fluid = FluidSpec()
-    drive = AngleDrive(amplitude, frequency)
-    record_every = max(1, int(round(1.0 / (rate * dt))))  # no need to record much faster than we log
-    started = time.perf_counter()
     try:
+        fish = default_fish(modules, "free")
+        fluid = FluidSpec()
+        drive = AngleDrive(amplitude, frequency, ramp_time=ramp)
+        record_every = max(1, int(round(1.0 / (rate * dt))))  # no need to record much faster than we log
+        started = time.perf_counter()
         trajectory = Simulator(build_model(fish), fluid=fluid, drive=drive, forces=force, dt=dt).run(
             duration, record_every=record_every)
-    except BaseException:  # no half-written recording left behind
-        recording.disconnect()
-        if out is not None:
-            out.unlink(missing_ok=True)
+        simulated = time.perf_counter() - started
+        modes = ModalAnalysis(fish, head="free", drive="held", fluid=fluid).modes(force).frequencies[:4]
+        scenario = (
+            "# Scenario (fishsim record)\n\n"
+            f"Default fish, N = {modules}, free head, still water (FluidSpec() defaults: {fluid}).\n\n"
+            f"Exact angle drive {amplitude:g} sin(2 pi {frequency:g} t) rad after a {ramp:g} s start-up ramp; "
+            f"{force:g} N on every leg; "
+            f"RK4 dt = {dt:g} s, {duration:g} s, record every {record_every} steps; logged at {rate:g} Hz.\n\n"
+            "Modal frequencies: free head, drive joint held, at the straight pose with these forces."
+        )
+        logged = viz.log_trajectory(trajectory, fish, recording, rate_hz=rate, fluid_arrows=fluid_arrows,
+                                    metadata={"scenario": scenario}, modal_frequencies=modes)
+    except BaseException:  # an existing OUT stays exactly as it was
+        viz.discard_recording(recording)
         raise
-    simulated = time.perf_counter() - started
-    modes = ModalAnalysis(fish, head="free", drive="held", fluid=fluid).modes(force).frequencies[:4]
-    scenario = (
-        "# Scenario (fishsim record)\n\n"
-        f"Default fish, N = {modules}, free head, still water (FluidSpec() defaults: {fluid}).\n\n"
-        f"Exact angle drive {amplitude:g} sin(2 pi {frequency:g} t) rad; {force:g} N on every leg; "
-        f"RK4 dt = {dt:g} s, {duration:g} s, record every {record_every} steps; logged at {rate:g} Hz.\n\n"
-        "Modal frequencies: free head, drive joint held, at the straight pose with these forces."
-    )
-    logged = viz.log_trajectory(trajectory, fish, recording, rate_hz=rate, fluid_arrows=fluid_arrows,
-                                metadata={"scenario": scenario}, modal_frequencies=modes)
     viz.close_recording(recording)
     u = trajectory.base_velocity_head[:, 0]
     late = u[trajectory.t >= trajectory.t[-1] / 2].mean()
@@ -123,7 +138,7 @@ def viewer_command(viewer: str, file: Path, *, web: bool = False) -> list[str]:
     return [viewer, "--web-viewer", str(file)] if web else [viewer, str(file)]
 
 
-@app.command("replay")
+@app.command("replay", short_help="Open a recording (.rrd) in the Rerun viewer.")
 @click.argument("file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--web", is_flag=True, help="Serve the web viewer on localhost instead of opening the native one "
               "(runs until interrupted).")

@@ -9,34 +9,40 @@ from pathlib import Path
 import click
 import numpy as np
 
+from fishsim.atomic import atomic_open, write_text
+
 from fishsim.cli import app
 from fishsim.scenario import ModuleScenario, ScenarioError, load_scenario
 
 
-@app.command("run")
+@app.command("run", short_help="Run a scenario: metrics, figures, ridge and recordings.")
 @click.argument("scenario_file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Results folder (default results/<scenario name>).")
 @click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
               help="Local worker processes.")
 @click.option("--resume", is_flag=True, help="Continue an interrupted sweep in --out, skipping finished runs.")
+@click.option("--overwrite", is_flag=True, help="Run the sweep again from the start in a folder that holds results.")
+@click.option("--yes", is_flag=True, help="Run even when the estimated work or memory is over the limits "
+              "(fishsim.experiments.budget).")
 @click.option("--rrd", "rrd_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Rerun recording of the fastest run (default <out>/best_run.rrd; the slowest run of a "
                    "sweep goes beside it as worst_run.rrd).")
 @click.option("--no-rrd", is_flag=True, help="Write no Rerun recording.")
-def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume: bool,
+def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume: bool, overwrite: bool, yes: bool,
                 rrd_path: Path | None, no_rrd: bool) -> None:
     """Run SCENARIO_FILE: metrics table (CSV, Parquet), resolved scenario, figures and .rrd.
 
     Sweeps over (frequency, force) also write ridge.json (best force per frequency, modal match,
     K_opt ∝ f^n); a [compare] scenario writes matched_vs_fixed.csv/.json and the speed and power
     over time figures; a clamped head writes thrust_vs_frequency.png; a kind = "module" scenario
-    writes the paper's module figures and design.json.
+    writes the paper's module figures and design.json. Every file is written atomically; a
+    bad grid point becomes a failed row; the estimated work is checked before anything runs.
     """
-    from tqdm import tqdm
-
+    from fishsim.cli.kernels import compile_kernel_once
+    from fishsim.experiments.budget import estimate_work
     from fishsim.experiments.sweep import ProcessExecutor, SerialExecutor, plan_runs, run_sweep
-    from fishsim.plots_experiments import write_efficiency_figures, write_sweep_figures, write_thrust_figure
+    from fishsim.plots import write_efficiency_figures, write_sweep_figures, write_thrust_figure
     from fishsim.viz import check_output_path
 
     scenario = load_scenario(scenario_file)
@@ -45,6 +51,10 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
         _run_module(scenario, out)
         return
     plan_runs(scenario)  # a matched schedule outside the band fails here, before any output
+    work = estimate_work(scenario)
+    if work.problems() and not yes:
+        raise ScenarioError(f"{scenario_file}: too much work: {'; '.join(work.problems())}. Pass --yes to run it "
+                            f"anyway")
     recordings: dict[str, Path] = {}
     if not no_rrd:
         # check the recording paths before any run starts, so a bad path loses nothing
@@ -54,50 +64,70 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
         recordings = {"best": check_output_path(best)}
         if len(scenario.frequencies_hz) * len(scenario.forces_n) > 1:
             recordings["worst"] = check_output_path(best.with_name("worst_run.rrd"))
+    from tqdm import tqdm
+
+    compile_kernel_once()
     executor = SerialExecutor() if workers == 1 else ProcessExecutor(workers)
-    with tqdm(desc=scenario.name, unit="run") as bar:
+    bar = None
+    try:
         def progress(done: int, total: int) -> None:
-            bar.total = total
+            nonlocal bar
+            if bar is None:  # made once the total is known: no stray "0run [00:00, ?run/s]" line
+                bar = tqdm(desc=scenario.name, unit="run", total=total, initial=done)
             bar.n = done
             bar.refresh()
 
-        result = run_sweep(scenario, out, executor=executor, resume=resume, progress=progress)
+        result = run_sweep(scenario, out, executor=executor, resume=resume, overwrite=overwrite, progress=progress,
+                           notify=lambda line: click.echo(f"fishsim: warning: {line}", err=True))
+    finally:
+        if bar is not None:
+            bar.close()
     figures = []
     head = scenario.fish.head
     drive = "held" if scenario.drive.kind == "angle" else "free"
+    ridge = None
+    if scenario.compare is None and head == "free" and len(scenario.frequencies_hz) >= 2 \
+            and len(scenario.forces_n) >= 3:
+        ridge = _ridge(scenario, result.rows, out, drive)
     if scenario.compare is not None:
         figures = _matched_vs_fixed(scenario, result.rows, out)
     elif scenario.outputs.figures:
         if head == "clamped":
             figures = [write_thrust_figure(result.rows, out)]
         else:
-            figures = write_sweep_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head, drive)
+            figures = write_sweep_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head, drive,
+                                          ridge=ridge)
             figures += write_efficiency_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head,
                                                 drive)
-    if scenario.compare is None and head == "free" and len(scenario.frequencies_hz) >= 2 \
-            and len(scenario.forces_n) >= 3:
-        _ridge(scenario, result.rows, out, drive)
     failed = sum(1 for r in result.rows if r["status"] != "ok")
-    click.echo(f"{len(result.rows)} rows ({result.n_ran} runs ran, {result.n_skipped} resumed, {failed} failed) "
-               f"-> {result.csv_path}")
+    lost = len({r["run"] for r in result.rows if r["status"] == "ok" and _truthy(r.get("preload_lost"))})
+    click.echo(f"{len(result.rows)} rows ({result.n_ran} runs ran, {result.n_skipped} resumed, {failed} failed, "
+               f"{lost} with lost preload) -> {result.csv_path}")
     for p in figures:
         click.echo(f"figure: {p}")
     _record_extremes(scenario, result.rows, recordings)
 
 
-def _ridge(scenario, rows, out: Path, drive: str) -> None:
-    """Print the ridge (best force per frequency, modal match, K_opt ∝ f^n) and write ridge.json."""
+def _truthy(value) -> bool:
+    """A metrics-table flag as written by a run (bool) or read back from CSV ("True")."""
+    return value is True or (isinstance(value, str) and value.strip().lower() == "true")
+
+
+def _ridge(scenario, rows, out: Path, drive: str):
+    """Print the ridge (best force per frequency, modal match, K_opt ∝ f^n), write ridge.json and
+    return it (a :class:`fishsim.experiments.ridge.RidgeResult`)."""
     import json
 
     from fishsim.experiments.ridge import ridge_analysis
-    from fishsim.plots_experiments import grid_from_rows
+    from fishsim.plots import grid_from_rows
 
     freqs, forces, speed = grid_from_rows(rows, "mean_speed_m_s")
     result = ridge_analysis(freqs, forces, speed, scenario.fish.spec(), scenario.fluid.spec(), "free", drive)
-    (out / "ridge.json").write_text(json.dumps(result.as_dict(), indent=2) + "\n")
+    write_text(out / "ridge.json", json.dumps(result.as_dict(), indent=2) + "\n")
     for line in result.summary_lines():
         click.echo(line)
     click.echo(f"ridge: {out / 'ridge.json'}")
+    return result
 
 
 def _matched_vs_fixed(scenario, rows, out: Path) -> list[Path]:
@@ -107,7 +137,7 @@ def _matched_vs_fixed(scenario, rows, out: Path) -> list[Path]:
 
     from fishsim.experiments.compare import compare_matched_fixed, period_mean_series
     from fishsim.experiments.sweep import RunPoint, simulate_point
-    from fishsim.plots_experiments import write_matched_vs_fixed_figures
+    from fishsim.plots import write_matched_vs_fixed_figures
 
     ok = [r for r in rows if r["status"] == "ok"]
     try:
@@ -117,17 +147,17 @@ def _matched_vs_fixed(scenario, rows, out: Path) -> list[Path]:
         return []
     table = cmp.table()
     path = out / "matched_vs_fixed.csv"
-    with path.open("w", newline="") as fh:
+    with atomic_open(path, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(table[0]))
         w.writeheader()
         w.writerows(table)
     summary = {k: (v.tolist() if isinstance(v, np.ndarray) else v) for k, v in dataclasses.asdict(cmp).items()}
-    (out / "matched_vs_fixed.json").write_text(json.dumps(summary, indent=2) + "\n")
+    write_text(out / "matched_vs_fixed.json", json.dumps(summary, indent=2) + "\n")
     for line in cmp.summary_lines():
         click.echo(line)
     click.echo(f"table: {path}")
     if not scenario.outputs.figures:
-        return [path]
+        return []
     series = {}
     for label, force in ((f"matched (detuning {scenario.schedule.detuning:g})", None),
                          (f"best fixed {cmp.best_fixed_force_n:g} N", cmp.best_fixed_force_n)):
@@ -138,7 +168,7 @@ def _matched_vs_fixed(scenario, rows, out: Path) -> list[Path]:
                          "speed": period_mean_series(tr.t, speed, tr.drive_frequency),
                          "power": period_mean_series(tr.t, tr.drive_power, tr.drive_frequency),
                          "force": tr.force_command.reshape(len(tr.t), -1).mean(axis=1)}
-    return [path, *write_matched_vs_fixed_figures(series, out)]
+    return write_matched_vs_fixed_figures(series, out)
 
 
 def _run_module(scenario: ModuleScenario, out: Path) -> None:
@@ -149,7 +179,7 @@ def _run_module(scenario: ModuleScenario, out: Path) -> None:
     from fishsim.plots import write_module_figures
 
     out.mkdir(parents=True, exist_ok=True)
-    (out / "resolved_scenario.json").write_text(json.dumps(scenario.resolved(), indent=2) + "\n")
+    write_text(out / "resolved_scenario.json", json.dumps(scenario.resolved(), indent=2) + "\n")
     results = []
     for problem in scenario.design.problems():
         res = solve_design(problem)
@@ -160,7 +190,7 @@ def _run_module(scenario: ModuleScenario, out: Path) -> None:
         click.echo(f"design mu = {res.mu:g}: " + (f"r_a = {res.r_a * 1e3:.2f} mm, r_b = {res.r_b * 1e3:.2f} mm, "
                                                   f"L_c = {res.L_c * 1e3:.2f} mm, K_a/K_p = {res.Ka_over_Kp:.4g}"
                                                   if res.success else res.message))
-    (out / "design.json").write_text(json.dumps({"results": results, "units": "SI (m, N)"}, indent=2) + "\n")
+    write_text(out / "design.json", json.dumps({"results": results, "units": "SI (m, N)"}, indent=2) + "\n")
     click.echo(f"design results: {out / 'design.json'}")
     if scenario.outputs.figures:
         for p in write_module_figures(out, scenario.design.reading):
@@ -176,23 +206,29 @@ def _record_extremes(scenario, rows, recordings: dict[str, Path]) -> None:
     from fishsim.experiments.sweep import extreme_runs, simulate_point
     from fishsim.viz import log_trajectory
 
-    points = extreme_runs(scenario, rows)
+    # a clamped (tethered) fish does not move: its runs are told apart by their thrust
+    key = "mean_thrust_n" if scenario.fish.head == "clamped" else "mean_speed_m_s"
+    points = extreme_runs(scenario, rows, key=key)
     for which, path in recordings.items():
         point = points.get(which)
         if point is None:
             click.echo(f"no finished run to record as {which} run")
             continue
+        if which == "worst" and point == points.get("best"):
+            click.echo(f"no worst run recorded: only run {point.index} finished")
+            continue
         traj = simulate_point(scenario, point)
         meta = {
-            "sweep_run": "```json\n" + json.dumps({"which": which, "run": point.index, "frequency_hz": point.frequency_hz,
-                                                    "force_n": point.force_n}, indent=2) + "\n```",
+            "sweep_run": "```json\n" + json.dumps({"which": which, "by": key, "run": point.index,
+                                                    "frequency_hz": point.frequency_hz, "force_n": point.force_n},
+                                                   indent=2) + "\n```",
             "scenario": "```json\n" + json.dumps(scenario.resolved(), indent=2) + "\n```",
         }
         log_trajectory(traj, scenario.fish.spec(), path, metadata=meta)
         click.echo(f"recording ({which} run {point.index}): {path}")
 
 
-@app.command("plan")
+@app.command("plan", short_help="Print the matched internal-force schedule of a scenario.")
 @click.argument("scenario_file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--csv", "csv_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also write the plan as CSV here.")
@@ -209,9 +245,9 @@ def plan_command(scenario_file: Path, csv_path: Path | None) -> None:
     drive = scenario.drive
     if drive.profile_times_s is not None:
         times, freqs = list(drive.profile_times_s), list(drive.profile_frequencies_hz)
-    else:
-        freqs = [f for f in scenario.frequencies_hz if f is not None]
-        times = [float("nan")] * len(freqs)
+    else:  # no profile: one plan per frequency, no times to print
+        freqs = [f for f in scenario.frequencies_hz if f is not None] or [drive.frequency_hz]
+        times = None
     head = scenario.fish.head
     held = "held" if drive.kind == "angle" else "free"
     try:
@@ -220,14 +256,16 @@ def plan_command(scenario_file: Path, csv_path: Path | None) -> None:
     except FrequencyOutOfBandError as exc:
         raise ScenarioError(f"{scenario_file}: {exc}") from None
     n = scenario.fish.n_modules
-    header = ["time_s", "frequency_hz"] + [f"module_{j}_force_n" for j in range(1, n + 1)]
-    rows = [[t, f, *np.asarray(forces)[:, 0].tolist()] for t, f, forces in zip(times, freqs, table)]
+    header = (["time_s"] if times is not None else []) + ["frequency_hz"] + \
+        [f"module_{j}_force_n" for j in range(1, n + 1)]
+    rows = [([t] if times is not None else []) + [f, *np.asarray(forces)[:, 0].tolist()]
+            for t, f, forces in zip(times or [None] * len(freqs), freqs, table)]
     click.echo("  ".join(f"{h:>16}" for h in header))
     for r in rows:
         click.echo("  ".join(f"{v:16.6g}" for v in r))
     if csv_path is not None:
         csv_path.parent.mkdir(parents=True, exist_ok=True)
-        with csv_path.open("w", newline="") as fh:
+        with atomic_open(csv_path, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(header)
             w.writerows(rows)

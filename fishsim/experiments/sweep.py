@@ -5,7 +5,8 @@ A run's trajectory never leaves its worker: :func:`run_point` returns one flat r
 metrics, so a sweep of hundreds of runs keeps memory flat. Results folder layout:
 
 * ``runs/run_NNNNN.json``: one finished run (its parameters and metrics), written as it
-  finishes; ``--resume`` skips every run that has one;
+  finishes; ``--resume`` skips every run that has a valid one (an invalid one goes to
+  ``runs/corrupt/``; :mod:`fishsim.experiments.runstore` keeps the folder, its lock and files);
 * ``metrics_partial.csv``: rows appended as runs finish (arrival order);
 * ``metrics.csv`` / ``metrics.parquet``: the final table, sorted by run index, rebuilt from the
   run files (so a resumed sweep gives the same table as an uninterrupted one);
@@ -16,22 +17,25 @@ from __future__ import annotations
 
 import csv
 import dataclasses
-import json
 import math
-import os
 from collections.abc import Callable, Iterable, Iterator
+import warnings
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
+from fishsim.atomic import atomic_open, atomic_path
 from fishsim.experiments.metrics import MetricsError, compute_metrics
+from fishsim.experiments.runstore import (folder_lock, load_finished_runs, prepare_folder, rebuild_partial_csv,
+                                          write_run_file)
 from fishsim.scenario import Scenario, ScenarioError
 
 __all__ = ["RunPoint", "plan_runs", "run_point", "Executor", "SerialExecutor", "ProcessExecutor",
-           "run_sweep", "read_table", "SweepResult"]
+           "run_sweep", "read_table", "SweepResult", "SweepWorkerError"]
 
 
 
@@ -117,8 +121,9 @@ def simulate_point(scenario: Scenario, point: RunPoint):
 def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
     """Simulate one run and reduce it to metric rows (one per constant-frequency stretch).
 
-    A run that fails (diverges, leaves a module's angle range, too short for the metrics) gives
-    one row with ``status`` = the error message and NaN metrics, so a sweep goes on.
+    A run that fails (diverges, leaves a module's angle range, too short for the metrics, a
+    grid value the fish or its drive refuses, a numerical overflow) gives one row with
+    ``status`` = "failed: <reason>" and NaN metrics, so a sweep goes on.
     """
     from fishsim.sim import SimulationError
 
@@ -136,8 +141,9 @@ def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
             rows.append({**base, "segment": k, "segment_start_s": a, "status": "ok",
                          "mean_force_command_n": float(command.mean()), **m.as_row()})
         return rows
-    except (SimulationError, MetricsError) as exc:
-        return [{**base, "segment": 0, "segment_start_s": 0.0, "status": f"failed: {exc}"}]
+    except (SimulationError, MetricsError, ValueError, ArithmeticError, MemoryError) as exc:
+        reason = " ".join(str(exc).split()) or type(exc).__name__
+        return [{**base, "segment": 0, "segment_start_s": 0.0, "status": f"failed: {reason}"}]
 
 
 def extreme_runs(scenario: Scenario, rows: list[dict[str, Any]], key: str = "mean_speed_m_s") -> dict[str, RunPoint]:
@@ -208,6 +214,12 @@ class SweepResult:
     parquet_path: Path | None
     n_ran: int
     n_skipped: int
+    moved_aside: tuple[str, ...] = ()
+    """One line per invalid run file found on resume and moved to runs/corrupt/."""
+
+
+class SweepWorkerError(RuntimeError):
+    """A worker process of a sweep died; the message names the folder and says how to resume."""
 
 
 def _row_columns(n_modules: int) -> list[str]:
@@ -224,12 +236,10 @@ def _row_columns(n_modules: int) -> list[str]:
 
 
 def _write_csv(path: Path, rows: list[dict[str, Any]], columns: list[str]) -> None:
-    tmp = path.with_suffix(".csv.tmp")
-    with tmp.open("w", newline="") as fh:
+    with atomic_open(path, "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=columns, restval="")
         writer.writeheader()
         writer.writerows(rows)
-    os.replace(tmp, path)
 
 
 def read_table(path: str | Path) -> list[dict[str, str]]:
@@ -239,69 +249,72 @@ def read_table(path: str | Path) -> list[dict[str, str]]:
 
 
 def run_sweep(scenario: Scenario, out_dir: str | Path, *, executor: Executor | None = None,
-              resume: bool = False, progress: Callable[[int, int], None] | None = None) -> SweepResult:
+              resume: bool = False, overwrite: bool = False, progress: Callable[[int, int], None] | None = None,
+              notify: Callable[[str], None] | None = None) -> SweepResult:
     """Run every point of ``scenario``, writing into ``out_dir`` as each run finishes.
+
+    The folder is locked for the sweep (:func:`fishsim.experiments.runstore.folder_lock`); every
+    file is written atomically. A point that fails becomes a failed row and the sweep goes on.
 
     Args:
         executor: where the runs go (default ``ProcessExecutor(2)``).
-        resume: skip the runs whose ``runs/run_NNNNN.json`` exists; the folder's resolved
-            scenario must equal this one.
+        resume: skip the runs whose ``runs/run_NNNNN.json`` exists and is valid (an invalid one
+            is moved to ``runs/corrupt/``, reported through ``notify`` and run again); the
+            folder's resolved scenario must equal this one.
+        overwrite: start again in a folder that holds results (its run files are removed).
         progress: called as progress(done, total) after each finished run (done counts skips).
+        notify: called with one line for each run file moved aside (default ``warnings.warn``).
 
     Raises:
-        ScenarioError: the folder holds results of another scenario (or, without ``resume``,
-            any results at all).
+        ScenarioError: the folder holds results of another scenario (or, without ``resume`` or
+            ``overwrite``, any results at all), or another sweep is writing it
+            (:class:`~fishsim.experiments.runstore.SweepFolderError`, a ScenarioError).
+        SweepWorkerError: a worker process died (killed, out of memory); finished runs are kept.
+        OSError: the folder cannot be written (``filename`` names the path).
     """
     out = Path(out_dir)
-    runs_dir = out / "runs"
-    resolved_path = out / "resolved_scenario.json"
-    resolved = scenario.resolved()
-    if resolved_path.exists() or runs_dir.exists():
-        if not resume:
-            raise ScenarioError(f"{out} already holds sweep results: pass --resume to continue it or choose a new folder")
-        old = json.loads(resolved_path.read_text()) if resolved_path.exists() else None
-        if old != resolved:
-            raise ScenarioError(f"{out} holds results of a different scenario; resume needs the same scenario file")
-    runs_dir.mkdir(parents=True, exist_ok=True)
-    resolved_path.write_text(json.dumps(resolved, indent=2) + "\n")
-
     points = plan_runs(scenario)
-    done = {int(p.stem.split("_")[1]) for p in runs_dir.glob("run_*.json")} if resume else set()
-    todo = [p for p in points if p.index not in done]
-    total, count = len(points), len(points) - len(todo)
-    if progress is not None:
-        progress(count, total)
-    partial = out / "metrics_partial.csv"
-    executor = executor if executor is not None else ProcessExecutor(2)
     columns = _row_columns(scenario.fish.n_modules)
-    header_written = partial.exists() and partial.stat().st_size > 0
-    with partial.open("a", newline="") as fh:
-        writer = csv.DictWriter(fh, fieldnames=columns, restval="")
-        for point, rows in executor.map_unordered(_Job(scenario), todo):
-            tmp = runs_dir / f"run_{point.index:05d}.json.tmp"
-            tmp.write_text(json.dumps({"point": dataclasses.asdict(point), "rows": rows}, allow_nan=True))
-            os.replace(tmp, runs_dir / f"run_{point.index:05d}.json")
-            if not header_written:
-                writer.writeheader()
-                header_written = True
-            writer.writerows(rows)
-            fh.flush()
-            count += 1
-            if progress is not None:
-                progress(count, total)
+    notify = notify if notify is not None else (lambda line: warnings.warn(line, stacklevel=3))
+    with folder_lock(out):
+        prepare_folder(out, scenario.resolved(), resume=resume, overwrite=overwrite)
+        runs_dir = out / "runs"
+        done, moved = load_finished_runs(runs_dir, len(points)) if resume else ({}, [])
+        for line in moved:
+            notify(line)
+        partial = out / "metrics_partial.csv"
+        rebuild_partial_csv(partial, columns, done)  # drops a line cut short by a kill
+        todo = [p for p in points if p.index not in done]
+        total, count = len(points), len(points) - len(todo)
+        if progress is not None:
+            progress(count, total)
+        executor = executor if executor is not None else ProcessExecutor(2)
+        with partial.open("a", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=columns, restval="")
+            try:
+                for point, rows in executor.map_unordered(_Job(scenario), todo):
+                    write_run_file(runs_dir, point, rows)
+                    done[point.index] = rows
+                    writer.writerows(rows)
+                    fh.flush()
+                    count += 1
+                    if progress is not None:
+                        progress(count, total)
+            except BrokenProcessPool:
+                raise SweepWorkerError(f"a worker process died (killed, or out of memory) during the sweep in {out}; "
+                                       f"the {len(done)} of {total} runs that finished are kept: continue with "
+                                       f"--resume") from None
 
-    rows: list[dict[str, Any]] = []
-    for point in points:
-        rows += json.loads((runs_dir / f"run_{point.index:05d}.json").read_text())["rows"]
-    csv_path = out / "metrics.csv"
-    _write_csv(csv_path, rows, columns)
-    parquet_path = None
-    if scenario.outputs.parquet:
-        import pyarrow as pa
-        import pyarrow.parquet as pq
+        rows: list[dict[str, Any]] = [r for p in points for r in done[p.index]]
+        csv_path = out / "metrics.csv"
+        _write_csv(csv_path, rows, columns)
+        parquet_path = None
+        if scenario.outputs.parquet:
+            import pyarrow as pa
+            import pyarrow.parquet as pq
 
-        cols = columns
-        table = pa.table({c: [r.get(c) for r in rows] for c in cols})
-        parquet_path = out / "metrics.parquet"
-        pq.write_table(table, parquet_path)
-    return SweepResult(rows, csv_path, parquet_path, len(todo), total - len(todo))
+            table = pa.table({c: [r.get(c) for r in rows] for c in columns})
+            parquet_path = out / "metrics.parquet"
+            with atomic_path(parquet_path) as tmp:
+                pq.write_table(table, tmp)
+    return SweepResult(rows, csv_path, parquet_path, len(todo), total - len(todo), tuple(moved))

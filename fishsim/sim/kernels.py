@@ -44,7 +44,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-__all__ = ["PlanarChain", "FishKernel", "compile_kernels", "fish_kernel"]
+__all__ = ["PlanarChain", "FishKernel", "compile_kernels", "kernels_cached", "fish_kernel"]
 
 JOINT_UNIVERSE, JOINT_PX, JOINT_PY, JOINT_RZ = -1, 0, 1, 2
 
@@ -735,3 +735,17 @@ def compile_kernels() -> float:
     dyn.derivative(0.0, x)
     dyn.rk4_step(0.0, x, 1e-3)  # the fused step Simulator.run takes
     return time.perf_counter() - t0
+
+
+def kernels_cached() -> bool | None:
+    """Whether numba's cache holds machine code for this source of the kernel and the fused
+    RK4 step (so a run starts in well under a second), False when the first run will compile
+    (about 10-20 s), None when it cannot tell (a numba whose cache layout differs).
+
+    Reads numba's on-disk index (``Dispatcher._cache``; numba drops entries whose source
+    changed), compiles nothing.
+    """
+    try:
+        return all(bool(d._cache._cache_file._load_index()) for d in (fish_physics_packed, rk4_packed))
+    except Exception:  # private numba API: unknown rather than wrong
+        return None

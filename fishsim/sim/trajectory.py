@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from fishsim.atomic import atomic_open, write_text
+
 __all__ = ["Trajectory", "TrajectoryRecorder", "load_trajectory", "SERIES"]
 
 SERIES: dict[str, str] = {
@@ -143,7 +145,8 @@ class TrajectoryRecorder:
         if self.directory is None:
             self._chunks.append(chunk)
         else:
-            np.savez(self.directory / f"chunk_{self._n_chunks:06d}.npz", **chunk)
+            with atomic_open(self.directory / f"chunk_{self._n_chunks:06d}.npz", "wb") as fh:
+                np.savez(fh, **chunk)
         self._n_chunks += 1
 
     def finish(self, **meta: object) -> Trajectory | Path:
@@ -155,7 +158,7 @@ class TrajectoryRecorder:
             data = {name: np.concatenate([c[name] for c in self._chunks]) for name in SERIES}
             return Trajectory(**data, **meta)  # type: ignore[arg-type]
         serial = {k: (np.asarray(v).tolist() if isinstance(v, np.ndarray) else v) for k, v in meta.items()}
-        (self.directory / "meta.json").write_text(json.dumps(serial))
+        write_text(self.directory / "meta.json", json.dumps(serial))  # last: it marks the run finished
         return self.directory
 
 

@@ -11,9 +11,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 from numpy.typing import NDArray
+
+from fishsim.plots.canvas import new_figure, save_png
 
 __all__ = ["grid_from_rows", "first_mode_curve", "write_sweep_figures", "write_thrust_figure",
            "write_matched_vs_fixed_figures", "best_force_per_frequency", "EfficiencyMap", "EFFICIENCY_MAPS", "SHIPPED_EFFICIENCY_MAPS",
@@ -57,26 +57,43 @@ def best_force_per_frequency(forces: NDArray, values: NDArray, maximise: bool) -
 
 
 def _heatmap(path: Path, freqs, forces, values, title: str, label: str, curve, cmap: str,
-             maximise: bool | None = None) -> None:
-    fig = Figure(figsize=(6.4, 4.8))
-    FigureCanvasAgg(fig)
+             maximise: bool | None = None, ridge=None) -> None:
+    """One heat map over (frequency, force) with the first-mode curve and the optimum per
+    frequency: the ridge's parabola-refined optimum when ``ridge`` (a RidgeResult) is given
+    (filled: interior, hollow: at the grid's edge), else the best grid cell. The legend sits
+    below the axes, off the data."""
+    from matplotlib import patheffects
+
+    fig = new_figure((6.4, 5.4))
     ax = fig.add_subplot()
     mesh = ax.pcolormesh(freqs, forces, values.T, shading="nearest", cmap=cmap)
     fig.colorbar(mesh, ax=ax, label=label)
-    ax.plot(curve[0], curve[1], "w--", lw=2, label="first wet mode = drive frequency (linear)")
+    # white with a dark outline: visible on every colour of the map and in the legend below it
+    ax.plot(curve[0], curve[1], "w--", lw=2, label="first wet mode = drive frequency (linear)",
+            path_effects=[patheffects.Stroke(linewidth=3.5, foreground="0.2"), patheffects.Normal()])
     maximise = "speed" in label if maximise is None else maximise
-    best = best_force_per_frequency(forces, values, maximise)
-    ok = np.isfinite(best)
-    ax.plot(freqs[ok], best[ok], "k^", ms=8,
-            label="best force per frequency" + ("" if maximise else " (lowest)"))
+    if ridge is not None:
+        f_r = np.array([p.frequency_hz for p in ridge.points])
+        F_r = np.array([p.best_force_n for p in ridge.points])
+        inner = np.array([p.interior for p in ridge.points], dtype=bool)
+        ax.plot(f_r[inner], F_r[inner], "k^", ms=8, label="speed optimum per frequency (refined, ridge.json)")
+        if np.any(~inner):
+            ax.plot(f_r[~inner], F_r[~inner], "^", ms=8, mfc="none", mec="k",
+                    label="best at the grid's edge (not refined)")
+    else:
+        best = best_force_per_frequency(forces, values, maximise)
+        ok = np.isfinite(best)
+        ax.plot(freqs[ok], best[ok], "k^", ms=8,
+                label="best grid force per frequency" + ("" if maximise else " (lowest)"))
     ax.set_xlim(freqs.min() - 0.5 * _step(freqs), freqs.max() + 0.5 * _step(freqs))
     ax.set_ylim(forces.min() - 0.5 * _step(forces), forces.max() + 0.5 * _step(forces))
     ax.set_xlabel("drive frequency (Hz)")
     ax.set_ylabel("internal force per leg (N)")
     ax.set_title(title)
-    ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    handles, labels = ax.get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=1, fontsize=8, frameon=False)
+    fig.tight_layout(rect=(0, 0.02 + 0.04 * len(labels), 1, 1))
+    save_png(fig, path, dpi=110)
 
 
 @dataclass(frozen=True)
@@ -136,13 +153,23 @@ def write_efficiency_figures(rows: list[dict[str, Any]], out_dir: str | Path, sp
     return paths
 
 
+def _legend_right(ax, title: str) -> None:
+    """The legend outside the axes, on their right (never over a line)."""
+    ax.legend(fontsize=8, title=title, title_fontsize=8, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+              borderaxespad=0.0)
+
+
 def _step(axis: NDArray) -> float:
     return float(np.min(np.diff(axis))) if axis.size > 1 else 1.0
 
 
 def write_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path, spec, fluid, head: str,
-                        drive: str) -> list[Path]:
+                        drive: str, ridge=None) -> list[Path]:
     """Write speed_heatmap.png, cost_of_transport_heatmap.png and resonance_curves.png.
+
+    ``ridge`` (a :class:`fishsim.experiments.ridge.RidgeResult` of these rows, optional): the
+    speed map marks its parabola-refined optimum per frequency (what ridge.json holds) instead
+    of the best grid cell.
 
     Returns the written paths (heat maps need at least 2 frequencies and 2 forces).
     """
@@ -154,14 +181,14 @@ def write_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path, spec, f
     if freqs.size >= 2 and forces.size >= 2:
         curve = first_mode_curve(spec, fluid, head, drive)
         p = out / "speed_heatmap.png"
-        _heatmap(p, freqs, forces, speed, "Mean forward speed", "mean forward speed (m/s)", curve, "viridis")
+        _heatmap(p, freqs, forces, speed, "Mean forward speed", "mean forward speed (m/s)", curve, "viridis",
+                 ridge=ridge)
         paths.append(p)
         p = out / "cost_of_transport_heatmap.png"
         _heatmap(p, freqs, forces, cot, "Cost of transport (lower is better)",
                  "cost of transport (J/(kg m))", curve, "magma_r")
         paths.append(p)
-    fig = Figure(figsize=(6.4, 4.8))
-    FigureCanvasAgg(fig)
+    fig = new_figure((7.4, 4.8))
     ax = fig.add_subplot()
     for j, force in enumerate(forces):
         ax.plot(freqs, speed[:, j], "o-", label=f"{force:g} N")
@@ -169,19 +196,13 @@ def write_sweep_figures(rows: list[dict[str, Any]], out_dir: str | Path, spec, f
     ax.set_ylabel("mean forward speed (m/s)")
     ax.set_title("Resonance curves (one line per internal force)")
     ax.axhline(0.0, color="0.6", lw=0.8)
-    ax.legend(fontsize=8, title="internal force")
+    _legend_right(ax, "internal force")
     fig.tight_layout()
     p = out / "resonance_curves.png"
-    fig.savefig(p, dpi=110)
+    save_png(fig, p, dpi=110)
     paths.append(p)
     return paths
 
-
-
-def _new_figure(size=(6.4, 4.8)):
-    fig = Figure(figsize=size)
-    FigureCanvasAgg(fig)
-    return fig
 
 
 def write_thrust_figure(rows: list[dict[str, Any]], out_dir: str | Path) -> Path:
@@ -190,7 +211,7 @@ def write_thrust_figure(rows: list[dict[str, Any]], out_dir: str | Path) -> Path
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     freqs, forces, thrust = grid_from_rows(rows, "mean_thrust_n")
-    fig = _new_figure()
+    fig = new_figure((7.4, 4.8))
     ax = fig.add_subplot()
     for j, force in enumerate(forces):
         ax.plot(freqs, thrust[:, j], "o-", label=f"{force:g} N")
@@ -201,10 +222,10 @@ def write_thrust_figure(rows: list[dict[str, Any]], out_dir: str | Path) -> Path
     ax.set_xlabel("drive frequency (Hz)")
     ax.set_ylabel("mean thrust (N)")
     ax.set_title("Clamped head in a uniform stream: mean thrust (star: peak)")
-    ax.legend(fontsize=8, title="internal force")
+    _legend_right(ax, "internal force")
     fig.tight_layout()
     path = out / "thrust_vs_frequency.png"
-    fig.savefig(path, dpi=110)
+    save_png(fig, path, dpi=110)
     return path
 
 
@@ -217,7 +238,7 @@ def write_matched_vs_fixed_figures(series: dict[str, dict[str, NDArray]], out_di
     paths = []
     for key, ylabel, name in (("speed", "forward speed, period mean (m/s)", "matched_vs_fixed_speed.png"),
                               ("power", "drive power, period mean (W)", "matched_vs_fixed_power.png")):
-        fig = _new_figure((7.2, 5.6))
+        fig = new_figure((7.2, 5.6))
         ax, ax_f = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 1]})
         for label, s in series.items():
             ax.plot(s["t"], s[key], lw=1.6, label=label)
@@ -234,6 +255,6 @@ def write_matched_vs_fixed_figures(series: dict[str, dict[str, NDArray]], out_di
         ax_f.set_xlabel("time (s)")
         fig.tight_layout()
         path = out / name
-        fig.savefig(path, dpi=110)
+        save_png(fig, path, dpi=110)
         paths.append(path)
     return paths

@@ -16,11 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 from numpy.typing import NDArray
 
 from fishsim.design import DEFAULT_READING, DesignProblem, Reading
+from fishsim.plots.canvas import new_figure, save_png
 from fishsim.raprpm import MM, N_PER_MM, ModuleGeometry
 
 __all__ = ["Curve", "OTHER_RADIUS", "module_curves", "write_module_figures"]
@@ -103,8 +102,7 @@ def module_curves(reading: Reading = DEFAULT_READING) -> list[Curve]:
 
 
 def _draw(curve: Curve, path: Path) -> None:
-    fig = Figure(figsize=(6.4, 4.4), dpi=100)
-    FigureCanvasAgg(fig)
+    fig = new_figure((6.4, 4.4))
     ax = fig.add_subplot()
     ax.plot(curve.x, curve.y, lw=2, color="C0", label="theory (exact model)")
     if curve.mark_x is not None:
@@ -118,7 +116,7 @@ def _draw(curve: Curve, path: Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, format="png")
+    save_png(fig, path)
 
 
 def write_module_figures(out_dir: str | Path, reading: Reading = DEFAULT_READING) -> list[Path]:
