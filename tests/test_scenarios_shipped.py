@@ -100,7 +100,7 @@ def test_resonance_sweep_runs_and_writes_the_ridge(tmp_path: Path) -> None:
 
 def test_tethered_thrust_runs_and_thrust_rises_with_frequency(tmp_path: Path) -> None:
     """Clamped head in a 0.3 m/s stream, exact angle drive of fixed amplitude: at 55 N the mean
-    thrust rises with frequency over 1.2-2.4 Hz (measured 0.94, 1.65, 5.99 N in the shipped 6 s
+    thrust rises with frequency over 1.2-2.4 Hz (measured 0.94, 1.65, 5.98 N in the shipped 6 s
     runs; the range lies far above the clamped first mode, 0.39-0.58 Hz, see the scenario's
     comment)."""
     out = tmp_path / "out"
@@ -136,13 +136,14 @@ def test_module_scenario_errors_name_the_key(tmp_path: Path, capsys) -> None:
     assert "drive: unknown key" in capsys.readouterr().err
 
 
-def test_matched_schedule_beats_the_best_fixed_force(tmp_path: Path) -> None:
+def test_matched_schedule_beats_the_best_fixed_force(tmp_path: Path, capsys) -> None:
     """Shortened matched_vs_fixed (steps 1.6 / 1.85 / 2.1 Hz of 5 s, detuning 0.955, fixed
     35/50/65/80 N): the band-mean speed of the matched schedule beats the best fixed force.
-    Measured with the shipped 6 s steps: +10.3 % (0.5652 vs 0.5127 m/s, best fixed 50 N); with
-    these 5 s steps +10.6 % (0.5596 vs 0.5059 m/s); the test asserts > +5 % (the runs are
-    deterministic; the margin moves only with the window the transient detection picks and with
-    the step length). Figures and table are written."""
+    Measured with the shipped 6 s steps and 1 s start-up ramp: +11.7 % (0.5653 vs 0.5060 m/s,
+    best fixed 50 N; +10.3 % before the ramp); with these 5 s steps +12.1 % (0.5522 vs
+    0.4927 m/s; +10.6 % before the ramp); the test asserts > +5 % (the runs are deterministic;
+    the margin moves only with the window the transient detection picks, the step length and
+    the start). Figures and table are written; only the PNGs are announced as figures."""
     out = tmp_path / "out"
     _run(shorten("matched_vs_fixed.toml", tmp_path), out)
     summary = json.loads((out / "matched_vs_fixed.json").read_text())
@@ -152,3 +153,7 @@ def test_matched_schedule_beats_the_best_fixed_force(tmp_path: Path) -> None:
     assert len(table) == 4 and table[-1]["step"] == "band mean"
     for name in ("matched_vs_fixed_speed.png", "matched_vs_fixed_power.png"):
         assert (out / name).stat().st_size > 10_000
+    printed = capsys.readouterr().out.splitlines()
+    figures = [line for line in printed if line.startswith("figure: ")]
+    assert len(figures) == 2 and all(line.endswith(".png") for line in figures)  # the CSV is a "table:"
+    assert f"table: {out / 'matched_vs_fixed.csv'}" in printed

@@ -50,11 +50,11 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
     if isinstance(scenario, ModuleScenario):
         _run_module(scenario, out)
         return
-    plan_runs(scenario)  # a matched schedule outside the band fails here, before any output
-    work = estimate_work(scenario)
+    work = estimate_work(scenario)  # first: planning a 10^6-run grid alone takes seconds
     if work.problems() and not yes:
         raise ScenarioError(f"{scenario_file}: too much work: {'; '.join(work.problems())}. Pass --yes to run it "
                             f"anyway")
+    plan_runs(scenario)  # a matched schedule outside the band fails here, before any output
     recordings: dict[str, Path] = {}
     if not no_rrd:
         # check the recording paths before any run starts, so a bad path loses nothing

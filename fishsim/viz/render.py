@@ -58,11 +58,15 @@ def render_replay_png(path: str | Path, png: str | Path, *, n_frames: int = 3, s
         top.annotate(f"{times[r]:.2f} s", body[0][0], fontsize=7, color="0.3")
     top.set_aspect("equal")
     top.autoscale_view()
+    (x0, x1), (y0, y1) = top.get_xlim(), top.get_ylim()
+    if y1 - y0 < 0.25 * (x1 - x0):  # a fish swimming straight: keep the panel readable
+        mid, half = 0.5 * (y0 + y1), 0.125 * (x1 - x0)
+        top.set_ylim(mid - half, mid + half)
     top.set_xlabel("world x (m)")
     top.set_ylabel("world y (m)")
     top.set_title("fishsim replay drawn from the .rrd: legs coloured by spring force (viridis, 0 to f_max; "
                   "magenta: preload lost), fluid forces cyan", fontsize=9)
-    top.legend(loc="upper left", fontsize=8)
+    top.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)  # outside: off the fish
     values = np.asarray(data[series]["Scalars:scalars"])
     names = data[series]["static"].get("SeriesLines:names", [[]])[0]
     for c in range(values.shape[1]):
@@ -71,7 +75,7 @@ def render_replay_png(path: str | Path, png: str | Path, *, n_frames: int = 3, s
         bottom.axvline(times[r], color="0.8", lw=0.8)
     bottom.set_xlabel("sim_time (s)")
     bottom.set_ylabel(series.rsplit("/", 1)[-1])
-    bottom.legend(fontsize=7, ncol=4, loc="upper left")
+    bottom.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     fig.tight_layout()
     out = Path(png)
     with atomic_path(out) as tmp:
