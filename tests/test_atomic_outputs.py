@@ -29,7 +29,8 @@ def test_failed_record_leaves_an_existing_rrd_exactly_as_it_was(tmp_path: Path, 
     keep = tmp_path / "keep.rrd"
     keep.write_bytes(OLD)
     assert main(["record", str(keep), "--duration", "0.6", *args]) != 0
-    err = capsys.readouterr().err.strip().splitlines()
+    err = [line for line in capsys.readouterr().err.strip().splitlines()
+           if not line.startswith(("compiling the simulation kernel", "compiled in "))]  # a cold numba cache
     assert len(err) == 1 and err[0].startswith("fishsim: error: "), err
     assert keep.read_bytes() == OLD
     assert _hidden(tmp_path) == []

@@ -16,7 +16,8 @@ SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 
 
 def _one_line_error(capsys) -> str:
-    err = capsys.readouterr().err.strip().splitlines()
+    err = [line for line in capsys.readouterr().err.strip().splitlines()
+           if not line.startswith(("compiling the simulation kernel", "compiled in "))]  # a cold numba cache
     assert len(err) == 1 and err[0].startswith("fishsim: error: "), err
     return err[0]
 

@@ -41,7 +41,8 @@ def _toml(path: Path) -> Path:
 
 
 def _one_line_error(capsys) -> str:
-    err = capsys.readouterr().err.strip().splitlines()
+    err = [line for line in capsys.readouterr().err.strip().splitlines()
+           if not line.startswith(("compiling the simulation kernel", "compiled in "))]  # a cold numba cache
     assert len(err) == 1 and err[0].startswith("fishsim: error: "), err
     return err[0]
 

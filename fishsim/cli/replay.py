@@ -75,13 +75,13 @@ def record_command(out: Path | None, duration: float, frequency: float, amplitud
     if not (0.0 <= ramp < duration):
         raise click.BadParameter(f"must be >= 0 s and shorter than --duration ({duration:g} s), got {ramp:g}",
                                  param_hint="'--ramp'")
-    from fishsim.cli.kernels import compile_kernel_once
-
-    compile_kernel_once()
     # Every destination (path, URL, spawned viewer) is checked here, before the run. The .rrd
     # is written to a temporary file that only a complete recording renames onto OUT.
     recording = viz.open_recording(out, spawn=spawn, connect_url=connect_url, port=port)
     try:
+        from fishsim.cli.kernels import compile_kernel_once
+
+        compile_kernel_once()  # after the checks: a bad path or URL is said at once
         fish = default_fish(modules, "free")
         fluid = FluidSpec()
         drive = AngleDrive(amplitude, frequency, ramp_time=ramp)

@@ -738,14 +738,18 @@ def compile_kernels() -> float:
 
 
 def kernels_cached() -> bool | None:
-    """Whether numba's cache holds machine code for this source of the kernel and the fused
-    RK4 step (so a run starts in well under a second), False when the first run will compile
-    (about 10-20 s), None when it cannot tell (a numba whose cache layout differs).
+    """Whether numba's cache holds machine code for this source of the kernel, the fused RK4
+    step and the batch engine's serial entry points that ``Simulator.run`` and the sweeps call
+    (so a run starts in well under a second); False when the first run will compile (up to
+    a minute or two), None when it cannot tell (a numba whose cache layout differs).
 
     Reads numba's on-disk index (``Dispatcher._cache``; numba drops entries whose source
     changed), compiles nothing.
     """
     try:
-        return all(bool(d._cache._cache_file._load_index()) for d in (fish_physics_packed, rk4_packed))
+        from fishsim.sim.compiled import batch
+
+        entry_points = (fish_physics_packed, rk4_packed, batch.advance_batch_serial, batch.initial_state)
+        return all(bool(d._cache._cache_file._load_index()) for d in entry_points)
     except Exception:  # private numba API: unknown rather than wrong
         return None
