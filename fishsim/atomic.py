@@ -16,7 +16,18 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import IO, Any
 
-__all__ = ["atomic_path", "atomic_open", "write_text", "write_bytes", "temporary_sibling", "commit", "discard"]
+__all__ = ["atomic_path", "atomic_open", "write_text", "write_bytes", "temporary_sibling", "commit", "discard",
+           "naming"]
+
+
+def naming(exc: OSError, path: str | os.PathLike[str]) -> OSError:
+    """``exc`` itself when it names a file, else the same error naming ``path`` (a write that
+    fills the disk raises ENOSPC without a file name; the user needs to know which file)."""
+    if exc.filename is not None:
+        return exc
+    named = type(exc)(exc.errno, exc.strerror or str(exc), str(path))
+    named.__cause__ = exc
+    return named
 
 
 def _umask() -> int:
@@ -76,11 +87,17 @@ def atomic_path(path: str | os.PathLike[str]) -> Iterator[Path]:
     tmp = temporary_sibling(path)
     try:
         yield tmp
+    except OSError as exc:
+        discard(tmp)
+        raise naming(exc, path) from None
     except BaseException:
         discard(tmp)
         raise
     try:
         commit(tmp, path)
+    except OSError as exc:
+        discard(tmp)
+        raise naming(exc, path) from None
     except BaseException:
         discard(tmp)
         raise

@@ -67,10 +67,11 @@ def test_atomic_path_keeps_the_old_file_on_error_and_replaces_it_on_success(tmp_
     target = tmp_path / "metrics.csv"
     target.write_bytes(b"old,table\n")
     os.chmod(target, 0o640)
-    with pytest.raises(OSError, match="No space left"):
+    with pytest.raises(OSError, match="No space left") as info:
         with atomic.atomic_open(target, "w") as fh:
             fh.write("new,half")
-            raise OSError(28, "No space left on device")
+            raise OSError(28, "No space left on device")  # as a write on a full disk: no file name
+    assert info.value.filename == str(target)  # the error names the file it was writing
     assert target.read_bytes() == b"old,table\n" and _hidden(tmp_path) == []
     atomic.write_text(target, "new,table\n")
     assert target.read_text() == "new,table\n" and _hidden(tmp_path) == []

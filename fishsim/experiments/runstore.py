@@ -79,8 +79,9 @@ def prepare_folder(out: Path, resolved: dict[str, Any], *, resume: bool, overwri
         raise SweepFolderError("--resume and --overwrite exclude each other: continue the sweep in the folder, "
                                "or start it again")
     if resolved_path.exists() or runs_dir.exists():
-        if overwrite:
-            shutil.rmtree(runs_dir, ignore_errors=False) if runs_dir.exists() else None
+        if overwrite:  # asked for: the old runs go, the final files are replaced when the new ones are done
+            if runs_dir.exists():
+                shutil.rmtree(runs_dir)
             (out / "metrics_partial.csv").unlink(missing_ok=True)
         elif not resume:
             raise SweepFolderError(f"{out} already holds sweep results: pass --resume to continue it, --overwrite "

@@ -29,7 +29,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from fishsim.atomic import atomic_open, atomic_path
+from fishsim.atomic import atomic_open, atomic_path, naming
 from fishsim.experiments.metrics import MetricsError, compute_metrics
 from fishsim.experiments.runstore import (folder_lock, load_finished_runs, prepare_folder, rebuild_partial_csv,
                                           write_run_file)
@@ -360,6 +360,8 @@ def run_sweep(scenario: Scenario, out_dir: str | Path, *, executor: Executor | N
                         count += 1
                         if progress is not None:
                             progress(count, total)
+            except OSError as exc:  # appending to the partial CSV on a full disk names no file
+                raise naming(exc, partial) from None
             except BrokenProcessPool:
                 raise SweepWorkerError(f"a worker process died (killed, or out of memory) during the sweep in {out}; "
                                        f"the {len(done)} of {total} runs that finished are kept: continue with "
