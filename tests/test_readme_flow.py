@@ -47,7 +47,7 @@ def test_the_quick_start_can_be_run_again(tmp_path: Path, capsys) -> None:
 def test_the_compile_step_is_said_once_and_no_stray_progress_line(tmp_path: Path, capsys, monkeypatch) -> None:
     """A cold numba cache: one line says the kernel compiles (then how long it took); a warm one
     says nothing. The progress bar never prints main's "0run [00:00, ?run/s]"."""
-    import fishsim.sim.kernels as kernels
+    import fishsim.sim.warmup as kernels
 
     scenario = tmp_path / "tiny.toml"
     scenario.write_text(TINY)
@@ -70,7 +70,7 @@ def test_the_compile_step_is_said_once_and_no_stray_progress_line(tmp_path: Path
 
 def test_kernels_cached_reads_numbas_index() -> None:
     """After compile_kernels the cache holds the kernel (the answer is a bool, not None)."""
-    from fishsim.sim.kernels import compile_kernels, kernels_cached
+    from fishsim.sim.warmup import compile_kernels, kernels_cached
 
     compile_kernels()
     assert kernels_cached() is True

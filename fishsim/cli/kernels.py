@@ -19,7 +19,7 @@ def compile_kernel_once() -> None:
     if os.environ.get("FISHSIM_BACKEND", "auto") == "numpy":
         return
     try:
-        from fishsim.sim.kernels import compile_kernels, kernels_cached
+        from fishsim.sim.warmup import compile_kernels, kernels_cached
     except ImportError:  # numba not installed: the numpy path needs no compiling
         return
     if kernels_cached() is not False:

@@ -50,6 +50,8 @@ def _positive(ctx: click.Context, param: click.Parameter, value):
 @click.option("--dt", type=float, default=2e-3, show_default=True, callback=_positive, help="RK4 time step, s.")
 @click.option("--rate", type=float, default=50.0, show_default=True, callback=_positive,
               help="Logging rate, samples per simulated second.")
+@click.option("--allow-large-dt", is_flag=True,
+              help="Run even with a --dt the time-step guard refuses (results untrustworthy).")
 @click.option("--fluid-arrows/--no-fluid-arrows", default=True, show_default=True, help="Draw fluid force arrows.")
 @click.option("--spawn", is_flag=True, help="Also stream to a newly started Rerun viewer (needs a display).")
 @click.option("--port", type=click.IntRange(1, 65535), default=9876, show_default=True,
@@ -57,9 +59,9 @@ def _positive(ctx: click.Context, param: click.Parameter, value):
 @click.option("--connect", "connect_url", is_flag=False, flag_value=_DEFAULT_URL, default=None,
               help=f"Also stream to a running viewer or `rerun --serve-grpc` at this gRPC URL "
                    f"(flag alone: {_DEFAULT_URL}).")
-def record_command(out: Path | None, duration: float, frequency: float, amplitude: float, ramp: float | None, force: float,
-                   modules: int, dt: float, rate: float, fluid_arrows: bool, spawn: bool, port: int,
-                   connect_url: str | None) -> None:
+def record_command(out: Path | None, duration: float, frequency: float, amplitude: float, ramp: float | None,
+                   force: float, modules: int, dt: float, rate: float, allow_large_dt: bool, fluid_arrows: bool,
+                   spawn: bool, port: int, connect_url: str | None) -> None:
     """Simulate the default fish swimming and record it (OUT.rrd and/or a live viewer)."""
     from fishsim import viz
     from fishsim.body import build_model, default_fish
@@ -75,6 +77,12 @@ def record_command(out: Path | None, duration: float, frequency: float, amplitud
     if not (0.0 <= ramp < duration):
         raise click.BadParameter(f"must be >= 0 s and shorter than --duration ({duration:g} s), got {ramp:g}",
                                  param_hint="'--ramp'")
+    from fishsim.sim.timestep import check_time_step
+
+    # an untrustworthy step is refused before anything is opened or written
+    check_time_step(dt, default_fish(modules, "free"), FluidSpec(), drive=AngleDrive(amplitude, frequency,
+                                                                                     ramp_time=ramp),
+                    force=force, allow_large_dt=allow_large_dt)
     # Every destination (path, URL, spawned viewer) is checked here, before the run. The .rrd
     # is written to a temporary file that only a complete recording renames onto OUT.
     recording = viz.open_recording(out, spawn=spawn, connect_url=connect_url, port=port)
@@ -87,8 +95,8 @@ def record_command(out: Path | None, duration: float, frequency: float, amplitud
         drive = AngleDrive(amplitude, frequency, ramp_time=ramp)
         record_every = max(1, int(round(1.0 / (rate * dt))))  # no need to record much faster than we log
         started = time.perf_counter()
-        trajectory = Simulator(build_model(fish), fluid=fluid, drive=drive, forces=force, dt=dt).run(
-            duration, record_every=record_every)
+        trajectory = Simulator(build_model(fish), fluid=fluid, drive=drive, forces=force, dt=dt,
+                               allow_large_dt=allow_large_dt).run(duration, record_every=record_every)
         simulated = time.perf_counter() - started
         modes = ModalAnalysis(fish, head="free", drive="held", fluid=fluid).modes(force).frequencies[:4]
         scenario = (

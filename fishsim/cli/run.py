@@ -99,10 +99,12 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
                                           ridge=ridge)
             figures += write_efficiency_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head,
                                                 drive)
-    failed = sum(1 for r in result.rows if r["status"] != "ok")
+    undefined = sum(1 for r in result.rows if str(r["status"]).startswith("undefined"))
+    failed = sum(1 for r in result.rows if r["status"] != "ok") - undefined
     lost = len({r["run"] for r in result.rows if r["status"] == "ok" and _truthy(r.get("preload_lost"))})
-    click.echo(f"{len(result.rows)} rows ({result.n_ran} runs ran, {result.n_skipped} resumed, {failed} failed, "
-               f"{lost} with lost preload) -> {result.csv_path}")
+    click.echo(f"{len(result.rows)} rows ({result.n_ran} runs ran, {result.n_skipped} resumed, {failed} failed"
+               + (f", {undefined} with undefined metrics" if undefined else "")
+               + f", {lost} with lost preload) -> {result.csv_path}")
     for p in figures:
         click.echo(f"figure: {p}")
     _record_extremes(scenario, result.rows, recordings)

@@ -5,7 +5,8 @@ at 2 (j-1) + (i-1))]; nq = nv (planar joints only). :meth:`FishDynamics.derivati
 xdot = [v, vdot, d(actual forces)/dt]. A batched or compiled kernel can replace this class as
 long as it offers ``derivative`` and the layout attributes. ``backend="numba"`` does exactly
 that in-process: :mod:`fishsim.sim.kernels` evaluates the equations below in one compiled call
-(``tests/test_fastpath.py`` holds it to this numpy path, the reference, to 1e-10).
+(its stages in :mod:`fishsim.sim.compiled`; ``tests/test_fastpath.py`` holds it to this numpy
+path, the reference, to 1e-10).
 
 Equations of motion (shared interface):
 
@@ -110,7 +111,9 @@ class FishDynamics:
             array broadcastable to (N, 2) in N (constant, inside the spec's ``force_range``:
             a ValueError names the module, leg and range otherwise), or None for the middle of
             the spec's ``force_range`` on every leg. A schedule's range is checked by an
-            ``ActuatorBank`` (or ``fishsim.schedule.validate_schedule`` before a run).
+            ``ActuatorBank``, or without one at every command against the spec's
+            ``force_range`` (``ActuatorRangeError`` naming t, module and leg); and
+            ``fishsim.schedule.validate_schedule`` checks a run's whole grid before it starts.
         actuators: a ``fishsim.schedule.ActuatorBank`` (actual forces lag the command), or None
             for ideal drivers (actual = command).
         backend: None (default: the environment variable ``FISHSIM_BACKEND``, else "auto"),
@@ -155,6 +158,7 @@ class FishDynamics:
         self._others = others
         self._others_block = np.ix_(others, others)
 
+        self._force_range = tuple(float(f) for f in spec.force_range)
         self.schedule = self._coerce_schedule(forces)
         self.actuators = actuators
 
@@ -224,6 +228,10 @@ class FishDynamics:
             return ConstantCommand(np.full((n, 2), 0.5 * (lo + hi)))
         if hasattr(forces, "command"):
             return forces
+        from fishsim.schedule.base import holds_bool
+
+        if holds_bool(forces):
+            raise ValueError(f"forces must be numbers in N, not booleans, got {forces!r}")
         arr = np.asarray(forces, dtype=float)
         try:
             arr = np.broadcast_to(arr if arr.ndim != 1 else arr[:, None], (n, 2))
@@ -282,7 +290,28 @@ class FishDynamics:
         schedule = self.schedule
         if type(schedule) is ConstantCommand:  # the common case: skip the drive frequency lookup
             return schedule.forces
-        return np.asarray(schedule.command(t, self.drive_frequency(t)), dtype=float)
+        command = np.asarray(schedule.command(t, self.drive_frequency(t)), dtype=float)
+        if self.actuators is None:  # ideal drivers: the same range an ActuatorBank would admit
+            lo, hi = self._force_range
+            if command.shape != (self.n_modules, 2) or not (command.min() >= lo and command.max() <= hi):
+                self._refuse_command(t, command)
+        return command
+
+    def _refuse_command(self, t: float, command: NDArray[np.float64]) -> None:
+        """Raise for a schedule's command of the wrong shape, non-finite or outside the fish's
+        ``force_range`` (the ideal drivers' range), naming t, the module and the leg."""
+        from fishsim.schedule import ActuatorRangeError, ScheduleError
+
+        if command.shape != (self.n_modules, 2):
+            raise ScheduleError(f"schedule {self.schedule!r} commands shape {command.shape} at t = {t:.6g} s; "
+                                f"expected (N, 2) = ({self.n_modules}, 2) N")
+        lo, hi = self._force_range
+        bad = ~((command >= lo) & (command <= hi))
+        j, i = (int(k) for k in np.argwhere(bad)[0])
+        if not np.isfinite(command[j, i]):
+            raise ScheduleError(f"schedule {self.schedule!r} commands a non-finite force {command[j, i]} for "
+                                f"module {j + 1} leg {i + 1} at t = {t:.6g} s")
+        raise ActuatorRangeError(j + 1, i + 1, float(command[j, i]), lo, hi, float(t))
 
     def initial_state(self, q0: ArrayLike | None = None, v0: ArrayLike | None = None) -> NDArray[np.float64]:
         """State at t = 0: q0, v0 (default zeros: straight, at rest), forces = the command at 0.
