@@ -36,11 +36,12 @@ def admit(mode, bank, cmd, bad):
 
 
 @njit(cache=True)
-def force_rate(bank, admitted, actual, rate):
-    """d(actual)/dt = clip((admitted - actual) / T, -rate_limit, rate_limit), N/s, into ``rate`` (2N,)."""
+def force_rate(bank, admitted, actual, rate, base):
+    """d(actual)/dt = clip((admitted - actual) / T, -rate_limit, rate_limit), N/s: the actual
+    forces are ``actual[base:]`` (2N,), the rates go to ``rate[base:]``."""
     n_mod = admitted.shape[0]
     for j in range(n_mod):
         for i in range(2):
-            r = (admitted[j, i] - actual[2 * j + i]) * bank[3, j, i]
+            r = (admitted[j, i] - actual[base + 2 * j + i]) * bank[3, j, i]
             limit = bank[2, j, i]
-            rate[2 * j + i] = min(max(r, -limit), limit)
+            rate[base + 2 * j + i] = min(max(r, -limit), limit)

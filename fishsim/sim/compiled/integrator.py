@@ -111,44 +111,42 @@ def stage(t, xs, xdot, meta, ints, floats, buf, boff, dkind, drive_f, profile, n
     evaluation's outputs (leg forces, torques, energies, ...).
 
     Returns 0, or 1 + (2 j + i) when the drivers refuse module j's leg i command (its value in
-    ``bad[0]``).
+    ``bad[0]``). (Indexes the buffer directly: a view per call costs more than the arithmetic.)
     """
     nq = meta[M_NQ]
     nv = meta[M_NV]
     n_mod = meta[M_NMOD]
     d = meta[M_DRIVE]
-    drive = buf[boff[B_DRIVE]:boff[B_DRIVE] + 5]
+    db = boff[B_DRIVE]
     if dkind == drv.DRIVE_EXACT:
         a, r, acc = drv.reference(drive_f, profile, n_prof, t)
-        drive[0] = 1.0
-        drive[1] = a
-        drive[2] = r
-        drive[3] = acc
+        buf[db] = 1.0
+        buf[db + 1] = a
+        buf[db + 2] = r
+        buf[db + 3] = acc
     elif dkind == drv.DRIVE_SERVO:
         a, r, acc = drv.reference(drive_f, profile, n_prof, t)
-        drive[1] = a
-        drive[2] = r
-        drive[3] = acc
-        drive[4] = drv.servo_torque(drive_f, a, r, xs[d], xs[nq + d])
+        buf[db + 1] = a
+        buf[db + 2] = r
+        buf[db + 3] = acc
+        buf[db + 4] = drv.servo_torque(drive_f, a, r, xs[d], xs[nq + d])
     elif dkind == drv.DRIVE_TORQUE:
-        drive[4] = drv.torque(drive_f, profile, n_prof, t)
-    raw = scratch[0]
-    command(skind, knot_t, knot_f, n_knots, profile, n_prof, t, raw)
-    forces = buf[boff[B_FORCES]:boff[B_FORCES] + 2 * n_mod].reshape((n_mod, 2))
+        buf[db + 4] = drv.torque(drive_f, profile, n_prof, t)
+    command(skind, knot_t, knot_f, n_knots, profile, n_prof, t, scratch[0])
+    fb = boff[B_FORCES]
     mode = meta[M_ACTUATORS]
     base = nq + nv
     if mode == act.ACTUATORS_IDEAL:
         for j in range(n_mod):
-            forces[j, 0] = raw[j, 0]
-            forces[j, 1] = raw[j, 1]
+            buf[fb + 2 * j] = scratch[0, j, 0]
+            buf[fb + 2 * j + 1] = scratch[0, j, 1]
     else:
-        admitted = scratch[1]
         for j in range(n_mod):
-            admitted[j, 0] = raw[j, 0]
-            admitted[j, 1] = raw[j, 1]
-            forces[j, 0] = xs[base + 2 * j]
-            forces[j, 1] = xs[base + 2 * j + 1]
-        refused = act.admit(mode, bank, admitted, bad)
+            scratch[1, j, 0] = scratch[0, j, 0]
+            scratch[1, j, 1] = scratch[0, j, 1]
+            buf[fb + 2 * j] = xs[base + 2 * j]
+            buf[fb + 2 * j + 1] = xs[base + 2 * j + 1]
+        refused = act.admit(mode, bank, scratch[1], bad)
         if refused >= 0:
             return 1 + refused
     if not fish_physics_packed(xs, ints, floats, buf, xdot):
@@ -157,7 +155,7 @@ def stage(t, xs, xdot, meta, ints, floats, buf, boff, dkind, drive_f, profile, n
         for i in range(base, xdot.shape[0]):
             xdot[i] = 0.0
     else:
-        act.force_rate(bank, scratch[1], xs[base:], xdot[base:])
+        act.force_rate(bank, scratch[1], xs, xdot, base)
     return 0
 
 
