@@ -34,3 +34,35 @@ is (1, r_y, -r_x) for a revolute joint at r = o - P, (0, axis) for a prismatic o
 matrix is M_ij = S_i . (I^c_j S_j) for i an ancestor of j (I^c the composite inertia of j's
 subtree), a generalised force Q_j = S_j . (sum of the wrenches on j's subtree).
 """
+
+import hashlib
+from pathlib import Path
+
+
+def _drop_stale_caches(here: Path) -> None:
+    """Empty numba's on-disk caches of this package and of ``fishsim.sim.kernels`` when any of
+    their sources changed since the caches were written.
+
+    numba re-validates a cached function against its own file only; a cached caller (e.g. the
+    batch loop) would keep the machine code of an edited callee (e.g. the derivative) and run
+    stale physics without a word. One digest over all compiled sources closes that hole.
+    ``here`` is this package's folder (its parent holds kernels.py).
+    """
+    sources = sorted(here.glob("*.py")) + [here.parent / "kernels.py"]
+    digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources if p.exists())).hexdigest()
+    caches = [here / "__pycache__", here.parent / "__pycache__"]
+    stamp = caches[0] / "fishsim_compiled_sources.sha256"
+    try:
+        if stamp.exists() and stamp.read_text() == digest:
+            return
+        for folder in caches:
+            for pattern in ("*.nbi", "*.nbc"):
+                for cached in folder.glob(pattern):
+                    cached.unlink()
+        caches[0].mkdir(exist_ok=True)
+        stamp.write_text(digest)
+    except OSError:  # a read-only install: numba then caches elsewhere or not at all
+        pass
+
+
+_drop_stale_caches(Path(__file__).resolve().parent)
