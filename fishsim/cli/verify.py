@@ -9,7 +9,7 @@ import click
 from fishsim.cli import app
 
 
-@app.command("verify")
+@app.command("verify", short_help="Run the independent physics checks; write a report.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=Path("results/verify"),
               show_default=True, help="Folder for report.md and its figures (created if missing).")
 @click.option("--quick", is_flag=True, help="Shorter runs, same tolerances (well under a minute; what CI runs).")

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 
-__all__ = ["compile_kernels"]
+__all__ = ["compile_kernels", "kernels_cached"]
 
 
 def compile_kernels() -> float:
@@ -25,3 +25,23 @@ def compile_kernels() -> float:
     dyn.derivative(0.0, x)
     dyn.rk4_step(0.0, x, 1e-3)  # the fused step Simulator.run takes
     return time.perf_counter() - t0
+
+
+def kernels_cached() -> bool | None:
+    """Whether numba's cache holds machine code for this source of the kernel, the fused RK4
+    step and the batch engine's serial entry points that ``Simulator.run`` and the sweeps call
+    (so a run starts in well under a second); False when the first run will compile (up to
+    a minute or two), None when it cannot tell (a numba whose cache layout differs).
+
+    Reads numba's on-disk index (``Dispatcher._cache``; numba drops entries whose source
+    changed), compiles nothing.
+    """
+    try:
+        from fishsim.sim.compiled import batch
+        from fishsim.sim.compiled.physics import fish_physics_packed
+        from fishsim.sim.kernels import rk4_packed
+
+        entry_points = (fish_physics_packed, rk4_packed, batch.advance_batch_serial, batch.initial_state)
+        return all(bool(d._cache._cache_file._load_index()) for d in entry_points)
+    except Exception:  # private numba API: unknown rather than wrong
+        return None

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal
+
+from fishsim.atomic import write_bytes
 
 __all__ = ["CheckResult", "Status", "write_report", "write_atomic"]
 
@@ -55,15 +55,9 @@ class CheckResult:
 
 
 def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder, renamed into place."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write ``data`` to ``path`` through a temporary file in the same folder, renamed into place
+    (:func:`fishsim.atomic.write_bytes`, how every fishsim output is written)."""
+    write_bytes(path, data)
 
 
 def _number(x: float) -> str:
