@@ -111,7 +111,9 @@ def main() -> int:
                 if process is not None:
                     os.killpg(process.pid, signal.SIGTERM)
                     process.wait(10)
-    args.png.write_bytes(png)
+    from fishsim.atomic import write_bytes
+
+    write_bytes(args.png, png)  # a failed capture leaves an existing screenshot as it was
     print(f"wrote {args.png} ({len(png) / 1e3:.0f} kB)")
     return 0
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import tempfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -30,6 +29,7 @@ import envs  # noqa: F401
 from envs.baselines import MatchedForce
 from envs.plots import compare_runs_figure, learning_curve_figure, policy_forces_figure, read_run
 from envs.policy_file import load_policy
+from fishsim.atomic import atomic_path
 
 __all__ = ["record_commands", "main"]
 
@@ -61,13 +61,9 @@ def record_commands(env_id: str, policy: Any, seeds: Sequence[int], env_kwargs: 
 
 
 def _save(fig, out: str) -> None:
-    directory = os.path.dirname(os.path.abspath(out))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=".report.", suffix=".png", dir=directory)
-    os.close(fd)
-    fig.savefig(tmp, dpi=110)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, out)
+    os.makedirs(os.path.dirname(os.path.abspath(out)), exist_ok=True)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, dpi=110)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

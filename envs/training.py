@@ -43,7 +43,6 @@ import math
 import os
 import shlex
 import sys
-import tempfile
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -55,6 +54,7 @@ import numpy as np
 
 import envs  # noqa: F401  (registers the ids)
 from envs.policy_file import MLPPolicy
+from fishsim.atomic import atomic_path, write_text
 
 __all__ = ["TrainConfig", "TrainResult", "train", "make_vector_env", "export_policy", "ALGORITHMS"]
 
@@ -280,16 +280,7 @@ def behaviour_clone(model, norm, vector_env: gym.vector.VectorEnv, config: Train
 
 
 def _atomic_write_text(path: Path, text: str) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.chmod(tmp, 0o644)  # mkstemp makes files private; these are ordinary outputs
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_text(path, text)
 
 
 def _write_csv(path: Path, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> None:
@@ -373,9 +364,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike, *, progress: bool = T
     def save_checkpoint(folder: Path, step: int) -> Path:
         folder.mkdir(parents=True, exist_ok=True)
         for name, writer in (("model.zip", model.save), ("vecnormalize.pkl", lambda p: norm.save(str(p)))):
-            tmp = folder / f".{name}.partial.zip"  # SB3 appends .zip to a model path without one
-            writer(tmp)
-            os.replace(tmp, folder / name)
+            with atomic_path(folder / name) as tmp:  # the same suffix, so SB3 adds no ".zip"
+                writer(tmp)
         return snapshot(step).save(folder / "policy.npz")
 
     class Hooks(BaseCallback):
@@ -442,11 +432,8 @@ def train(config: TrainConfig, out_dir: str | os.PathLike, *, progress: bool = T
     from envs.plots import learning_curve_figure
 
     fig = learning_curve_figure(venv.episodes, evals, baselines, title=f"{config.algo.upper()} on {config.env_id}")
-    fd, tmp = tempfile.mkstemp(prefix=".learning_curve.", suffix=".png", dir=out)
-    os.close(fd)
-    fig.savefig(tmp, dpi=110)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, out / "learning_curve.png")
+    with atomic_path(out / "learning_curve.png") as tmp:
+        fig.savefig(tmp, dpi=110)
     say(f"{steps} steps in {wall:.0f} s ({steps / wall:.0f} steps/s); final evaluation return "
         f"{evals[-1][1]:.2f} ± {evals[-1][2]:.2f}; " +
         ", ".join(f"{name} {m:.2f} ± {s:.2f}" for name, (m, s) in baselines.items()))

@@ -17,7 +17,7 @@ from fishsim.registration import ENV_IDS, STIFFNESS_SCHEDULING_ID
 _POLICIES = ("fixed", "random", "matched", "heading", "straight")
 
 
-@app.command("evaluate")
+@app.command("evaluate", short_help="Evaluate baselines and trained policies on a fishsim env.")
 @click.option("--env", "env_id", type=click.Choice(ENV_IDS), default=None,
               help=f"Env id (default: the policy file's, else {STIFFNESS_SCHEDULING_ID}).")
 @click.option("--policy-file", type=click.Path(dir_okay=False), default=None,

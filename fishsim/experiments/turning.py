@@ -17,13 +17,12 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import os
-import tempfile
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from fishsim.atomic import atomic_path, write_text
 from fishsim.body import FishSpec, default_fish
 from fishsim.drive import AngleDrive
 from fishsim.hydro import FluidSpec
@@ -127,19 +126,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"{r.frequency:4.2f} Hz  D {r.differential:+6.1f} N  yaw rate {r.yaw_rate:+.4f} rad/s  speed "
               f"{r.speed:.3f} m/s  radius {r.radius:8.3f} m  mean q {r.mean_module_angle:+.4f} rad")
     fig = turning_figure(runs)
-    directory = os.path.dirname(os.path.abspath(args.out))
-    fd, tmp = tempfile.mkstemp(prefix=".turning.", suffix=".png", dir=directory)
-    os.close(fd)
-    fig.savefig(tmp, dpi=110)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, args.out)
+    with atomic_path(args.out) as tmp:
+        fig.savefig(tmp, dpi=110)
     if args.json:
-        fd, tmp = tempfile.mkstemp(prefix=".turning.", suffix=".json", dir=os.path.dirname(os.path.abspath(args.json)))
-        with os.fdopen(fd, "w") as fh:
-            json.dump([{k: (None if isinstance(v, float) and math.isinf(v) else v) for k, v in asdict(r).items()}
-                       for r in runs], fh, indent=2)
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, args.json)
+        write_text(args.json, json.dumps([{k: (None if isinstance(v, float) and math.isinf(v) else v)
+                                           for k, v in asdict(r).items()} for r in runs], indent=2))
     return 0
 
 
