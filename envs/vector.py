@@ -21,7 +21,7 @@ import gymnasium as gym
 from gymnasium.vector import AsyncVectorEnv, SyncVectorEnv
 from gymnasium.vector.async_vector_env import AsyncState
 
-__all__ = ["WorkerDiedError", "FishAsyncVectorEnv", "make_vector_env"]
+__all__ = ["WorkerDiedError", "FishAsyncVectorEnv", "make_vector_env", "make_steering_vector_env"]
 
 _PIPE_ERRORS = (BrokenPipeError, EOFError, ConnectionResetError)
 
@@ -130,4 +130,20 @@ def make_vector_env(num_envs: int = 1, *, backend: str = "native", **env_kwargs:
         raise ValueError(f"threads is the native backend's (numba threads); backend={backend!r} runs one env "
                          "per sub-env")
     fns = [lambda: StiffnessSchedulingEnv(**env_kwargs) for _ in range(num_envs)]
+    return FishAsyncVectorEnv(fns, **vector_kwargs) if backend == "async" else SyncVectorEnv(fns, **vector_kwargs)
+
+
+def make_steering_vector_env(num_envs: int = 1, *, backend: str = "async", **env_kwargs: Any) -> gym.vector.VectorEnv:
+    """The vector entry point of ``fishsim/Steering-v0``: worker processes (``backend="async"``,
+    :class:`FishAsyncVectorEnv`) or this process (``"sync"``); there is no native steering vector
+    env yet. ``autoreset_mode`` goes to the vector env (``fishsim train`` asks for SAME_STEP)."""
+    from envs.steering import SteeringEnv
+
+    if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    if backend not in ("async", "sync"):
+        raise ValueError(f"backend must be 'async' or 'sync' for fishsim/Steering-v0, got {backend!r}")
+    env_kwargs.pop("max_episode_steps", None)  # the env truncates itself at episode_duration
+    vector_kwargs = {"autoreset_mode": env_kwargs.pop("autoreset_mode")} if "autoreset_mode" in env_kwargs else {}
+    fns = [lambda: SteeringEnv(**env_kwargs) for _ in range(num_envs)]
     return FishAsyncVectorEnv(fns, **vector_kwargs) if backend == "async" else SyncVectorEnv(fns, **vector_kwargs)

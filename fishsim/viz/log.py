@@ -3,8 +3,9 @@
 from __future__ import annotations
 
 import pprint
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -76,6 +77,7 @@ def log_trajectory(
     fluid_arrows: bool = True,
     metadata: Mapping[str, str] | None = None,
     modal_frequencies: Sequence[float] | None = None,
+    log_extra: Callable[[Any], None] | None = None,
 ) -> LoggedRecording:
     """Write a run to a Rerun recording (see the module docstring for the entities).
 
@@ -91,6 +93,9 @@ def log_trajectory(
             ``/meta/<name>``; e.g. {"scenario": <resolved scenario>}. Names are letters,
             digits and ``_``.
         modal_frequencies: natural frequencies to list in ``/meta/modes``, Hz.
+        log_extra: called with the open ``rerun.RecordingStream`` after the run's entities and
+            before a file is finalised, to log the caller's own entities (e.g. an env's target
+            heading) into the same recording on the ``sim_time`` timeline.
 
     Returns:
         :class:`LoggedRecording` (which records were logged, the arrow scale).
@@ -124,6 +129,8 @@ def log_trajectory(
     rec, path, tmp = _open_stream(path_or_stream, default_blueprint(bounds))
     try:
         force_scale = _log_entities(rec, trajectory, spec, geo, idx, rate_hz, fluid_arrows, meta, modal_frequencies)
+        if log_extra is not None:
+            log_extra(rec)
         rec.flush()
         if path is not None:
             rec.disconnect()  # finalises the file (footer) so the .rrd is complete on return
