@@ -17,14 +17,21 @@ from fishsim.scenario import ModuleScenario, ScenarioError, load_scenario
 @click.argument("scenario_file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Results folder (default results/<scenario name>).")
-@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
-              help="Local worker processes.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Worker processes of the local pool or the embedded Dask cluster (default: one per core).")
+@click.option("--executor", "executor_name", type=click.Choice(["local", "dask"]), default="local", show_default=True,
+              help="Where the runs go: a local process pool, or Dask (an embedded LocalCluster, or --scheduler).")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="With --executor dask: a running scheduler, e.g. tcp://HOST:8786 (default: start a LocalCluster).")
+@click.option("--batch-size", type=click.IntRange(min=1), default=None,
+              help="Runs per task (default: chosen from the sweep size and the worker count).")
 @click.option("--resume", is_flag=True, help="Continue an interrupted sweep in --out, skipping finished runs.")
 @click.option("--rrd", "rrd_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Rerun recording of the fastest run (default <out>/best_run.rrd; the slowest run of a "
                    "sweep goes beside it as worst_run.rrd).")
 @click.option("--no-rrd", is_flag=True, help="Write no Rerun recording.")
-def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume: bool,
+def run_command(scenario_file: Path, out_dir: Path | None, workers: int | None, executor_name: str,
+                scheduler: str | None, batch_size: int | None, resume: bool,
                 rrd_path: Path | None, no_rrd: bool) -> None:
     """Run SCENARIO_FILE: metrics table (CSV, Parquet), resolved scenario, figures and .rrd.
 
@@ -35,10 +42,15 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
     """
     from tqdm import tqdm
 
-    from fishsim.experiments.sweep import ProcessExecutor, SerialExecutor, plan_runs, run_sweep
+    from fishsim.experiments.executors import ExecutorError, make_executor
+    from fishsim.experiments.sweep import plan_runs, run_sweep
     from fishsim.plots_experiments import write_efficiency_figures, write_sweep_figures, write_thrust_figure
     from fishsim.viz import check_output_path
 
+    try:
+        executor = make_executor(executor_name, workers=workers, scheduler=scheduler, batch_size=batch_size)
+    except ImportError as exc:
+        raise click.UsageError(str(exc)) from None
     scenario = load_scenario(scenario_file)
     out = out_dir if out_dir is not None else Path("results") / scenario.name
     if isinstance(scenario, ModuleScenario):
@@ -54,14 +66,16 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
         recordings = {"best": check_output_path(best)}
         if len(scenario.frequencies_hz) * len(scenario.forces_n) > 1:
             recordings["worst"] = check_output_path(best.with_name("worst_run.rrd"))
-    executor = SerialExecutor() if workers == 1 else ProcessExecutor(workers)
     with tqdm(desc=scenario.name, unit="run") as bar:
         def progress(done: int, total: int) -> None:
             bar.total = total
             bar.n = done
             bar.refresh()
 
-        result = run_sweep(scenario, out, executor=executor, resume=resume, progress=progress)
+        try:
+            result = run_sweep(scenario, out, executor=executor, resume=resume, progress=progress)
+        except ExecutorError as exc:
+            raise click.ClickException(str(exc)) from None
     figures = []
     head = scenario.fish.head
     drive = "held" if scenario.drive.kind == "angle" else "free"

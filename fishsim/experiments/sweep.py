@@ -20,13 +20,13 @@ import json
 import math
 import os
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Protocol
 
 import numpy as np
 
+from fishsim.experiments.executors import ProcessExecutor, SerialExecutor, TaskLost
 from fishsim.experiments.metrics import MetricsError, compute_metrics
 from fishsim.scenario import Scenario, ScenarioError
 
@@ -140,6 +140,10 @@ def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
         return [{**base, "segment": 0, "segment_start_s": 0.0, "status": f"failed: {exc}"}]
 
 
+def _nan_if_none(value: float | None) -> float:
+    return value if value is not None else math.nan
+
+
 def extreme_runs(scenario: Scenario, rows: list[dict[str, Any]], key: str = "mean_speed_m_s") -> dict[str, RunPoint]:
     """{"best": ..., "worst": ...} run points by the run-mean of ``key`` over the finished rows."""
     by_run: dict[int, list[float]] = {}
@@ -163,29 +167,6 @@ class Executor(Protocol):
 
     def map_unordered(self, function: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
         ...
-
-
-class SerialExecutor:
-    """Runs the items one after another in this process (debugging, tests)."""
-
-    def map_unordered(self, function, items):
-        for item in items:
-            yield item, function(item)
-
-
-class ProcessExecutor:
-    """A ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` local processes."""
-
-    def __init__(self, workers: int = 2) -> None:
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-        self.workers = workers
-
-    def map_unordered(self, function, items):
-        with ProcessPoolExecutor(max_workers=self.workers) as pool:
-            futures = {pool.submit(function, item): item for item in items}
-            for future in as_completed(futures):
-                yield futures[future], future.result()
 
 
 class _Job:
@@ -243,7 +224,8 @@ def run_sweep(scenario: Scenario, out_dir: str | Path, *, executor: Executor | N
     """Run every point of ``scenario``, writing into ``out_dir`` as each run finishes.
 
     Args:
-        executor: where the runs go (default ``ProcessExecutor(2)``).
+        executor: where the runs go (default ``ProcessExecutor()``, one process per core;
+            :mod:`fishsim.experiments.executors`).
         resume: skip the runs whose ``runs/run_NNNNN.json`` exists; the folder's resolved
             scenario must equal this one.
         progress: called as progress(done, total) after each finished run (done counts skips).
@@ -272,12 +254,16 @@ def run_sweep(scenario: Scenario, out_dir: str | Path, *, executor: Executor | N
     if progress is not None:
         progress(count, total)
     partial = out / "metrics_partial.csv"
-    executor = executor if executor is not None else ProcessExecutor(2)
+    executor = executor if executor is not None else ProcessExecutor()
     columns = _row_columns(scenario.fish.n_modules)
     header_written = partial.exists() and partial.stat().st_size > 0
     with partial.open("a", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=columns, restval="")
         for point, rows in executor.map_unordered(_Job(scenario), todo):
+            if isinstance(rows, TaskLost):  # the engine gave the run up (its worker died): a failed row
+                rows = [{"run": point.index, "frequency_hz": _nan_if_none(point.frequency_hz),
+                         "force_n": _nan_if_none(point.force_n), "segment": 0, "segment_start_s": 0.0,
+                         "status": f"failed: {rows.reason}"}]
             tmp = runs_dir / f"run_{point.index:05d}.json.tmp"
             tmp.write_text(json.dumps({"point": dataclasses.asdict(point), "rows": rows}, allow_nan=True))
             os.replace(tmp, runs_dir / f"run_{point.index:05d}.json")

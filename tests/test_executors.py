@@ -1,0 +1,184 @@
+"""Executors: the local pool, an embedded Dask LocalCluster and real ``dask scheduler`` /
+``dask worker`` processes on 127.0.0.1 give the same rows; a worker killed mid-sweep loses no
+finished run; a task whose worker keeps dying becomes a failed row; a missing dask or a
+version mismatch is a clear error.
+
+Everything a test needs is started by the test and torn down in a ``finally`` (processes are
+killed by their own pid). Runs are 2.5 s of simulated swimming (a few hundred ms each)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from fishsim.cli import main
+from fishsim.experiments.executors import (DaskExecutor, ProcessExecutor, SerialExecutor, TaskLost,
+                                           WorkerVersionError, _BatchCall, default_batch_size, make_executor)
+from fishsim.experiments.sweep import run_sweep
+from fishsim.scenario import parse_scenario
+
+dask = pytest.importorskip("distributed")
+
+SCENARIO = {
+    "name": "executor_test", "drive": {"kind": "angle", "amplitude_deg": 17.2}, "schedule": {"kind": "constant"},
+    "run": {"duration_s": 2.5, "dt_s": 0.004, "record_every": 4},
+    "sweep": {"frequencies_hz": [1.6, 2.0], "forces_n": [10.0, 55.0, 100.0]},
+    "outputs": {"figures": False, "parquet": False},
+}
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return parse_scenario(SCENARIO)
+
+
+@pytest.fixture(scope="module")
+def local_rows(scenario, tmp_path_factory):
+    result = run_sweep(scenario, tmp_path_factory.mktemp("local"), executor=ProcessExecutor(2))
+    assert all(r["status"] == "ok" for r in result.rows)
+    return result.rows
+
+
+def _same(rows_a, rows_b) -> None:
+    # bitwise: the same run gives the same floats wherever it ran (NaN compared as NaN)
+    assert json.dumps(rows_a, allow_nan=True) == json.dumps(rows_b, allow_nan=True)
+
+
+def test_embedded_local_cluster_equals_the_local_pool(scenario, local_rows, tmp_path) -> None:
+    result = run_sweep(scenario, tmp_path / "dask", executor=DaskExecutor(workers=2, batch_size=2))
+    _same(result.rows, local_rows)
+
+
+def test_serial_and_batched_pool_equal_the_local_pool(scenario, local_rows, tmp_path) -> None:
+    _same(run_sweep(scenario, tmp_path / "serial", executor=SerialExecutor()).rows, local_rows)
+    _same(run_sweep(scenario, tmp_path / "batched", executor=ProcessExecutor(2, batch_size=4)).rows, local_rows)
+
+
+def _dask_cli() -> list[str]:
+    exe = Path(sys.executable).with_name("dask")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+
+
+class _Cluster:
+    """A ``dask scheduler`` and ``workers`` single-threaded ``dask worker`` processes (no nanny,
+    so a worker dies with its pid) on 127.0.0.1, started and killed by the test."""
+
+    def __init__(self, tmp: Path, workers: int = 2, timeout_s: float = 30.0) -> None:
+        self.procs: list[subprocess.Popen] = []
+        self.workers: list[subprocess.Popen] = []
+        sched_file = tmp / "scheduler.json"
+        env = {**os.environ, "DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES": "3"}
+        log = (tmp / "cluster.log").open("w")
+        self._log = log
+        self.procs.append(subprocess.Popen([*_dask_cli(), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                                            "--no-dashboard", "--scheduler-file", str(sched_file)],
+                                           stdout=log, stderr=subprocess.STDOUT, env=env))
+        deadline = time.monotonic() + timeout_s
+        while not sched_file.exists() or not sched_file.read_text().strip():
+            if time.monotonic() > deadline:
+                self.close()
+                raise TimeoutError("dask scheduler did not start")
+            time.sleep(0.1)
+        self.address = json.loads(sched_file.read_text())["address"]
+        for _ in range(workers):
+            p = subprocess.Popen([*_dask_cli(), "worker", self.address, "--nthreads", "1", "--no-nanny",
+                                  "--host", "127.0.0.1", "--no-dashboard"], stdout=log, stderr=subprocess.STDOUT,
+                                 env=env)
+            self.procs.append(p)
+            self.workers.append(p)
+
+    def close(self) -> None:
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                p.kill()
+            p.wait(timeout=10)
+        self._log.close()
+
+
+@pytest.fixture
+def cluster(tmp_path):
+    if not Path(sys.executable).with_name("dask").exists() and shutil.which("dask") is None:
+        pytest.skip("no dask command")
+    c = _Cluster(tmp_path)
+    try:
+        yield c
+    finally:
+        c.close()
+
+
+def test_real_scheduler_and_workers_give_the_same_rows_and_a_killed_worker_loses_nothing(
+        scenario, local_rows, cluster, tmp_path) -> None:
+    out = tmp_path / "external"
+    killed = []
+
+    def progress(done: int, total: int) -> None:
+        if done >= 1 and not killed:  # kill one worker as soon as the first run is in
+            cluster.workers[0].kill()
+            killed.append(done)
+
+    executor = DaskExecutor(cluster.address, batch_size=1, max_in_flight=4, connect_timeout_s=30)
+    result = run_sweep(scenario, out, executor=executor, progress=progress)
+    assert killed, "the worker was never killed"
+    assert cluster.workers[0].poll() is not None
+    # its tasks were rerun on the other worker: every run finished, row for row the local pool's
+    _same(result.rows, local_rows)
+    assert len(list((out / "runs").glob("run_*.json"))) == len(local_rows)
+
+
+def test_a_task_whose_worker_keeps_dying_is_a_lost_row(tmp_path) -> None:
+    executor = DaskExecutor(workers=1, batch_size=1, allowed_failures=0)
+    got = dict(executor.map_unordered(_die_on_three, [1, 2, 3]))
+    assert got[1] == 2 and got[2] == 4
+    assert isinstance(got[3], TaskLost) and "worker died" in got[3].reason
+
+
+def _die_on_three(x: int) -> int:
+    if x == 3:
+        os._exit(1)  # the worker process dies, as with a node lost mid-sweep
+    return 2 * x
+
+
+def test_lost_runs_become_failed_rows_and_the_others_are_kept(scenario, tmp_path) -> None:
+    class LosesOne:
+        def map_unordered(self, function, items):
+            for item in items:
+                yield item, (TaskLost("worker gone") if item.index == 1 else function(item))
+
+    result = run_sweep(scenario, tmp_path / "lost", executor=LosesOne())
+    status = [r["status"] for r in result.rows]
+    assert status[1] == "failed: worker gone" and status.count("ok") == len(status) - 1
+
+
+def test_a_worker_of_another_version_is_refused_naming_both() -> None:
+    with pytest.raises(WorkerVersionError, match=r"runs fishsim 0\.1\.0 but the client runs fishsim 9\.9"):
+        _BatchCall(abs, "9.9")([1])
+
+
+def test_missing_dask_is_a_clear_error(monkeypatch, capsys, tmp_path) -> None:
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    with pytest.raises(ImportError, match=r"pip install 'fishsim\[dask\]'"):
+        make_executor("dask")
+    path = tmp_path / "s.toml"
+    path.write_text('[drive]\namplitude_deg = 10\nfrequency_hz = 1.0\n[schedule]\nforce_n = 50\n')
+    assert main(["run", str(path), "--executor", "dask", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "fishsim[dask]" in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_scheduler_needs_dask_executor() -> None:
+    with pytest.raises(ValueError, match="--scheduler needs --executor dask"):
+        make_executor("local", scheduler="tcp://127.0.0.1:8786")
+
+
+def test_default_batch_size_from_sweep_and_workers() -> None:
+    assert default_batch_size(25, 2) == 1
+    assert default_batch_size(10_000, 2) == 32
+    assert default_batch_size(1000, 16) == 3
