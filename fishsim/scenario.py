@@ -23,6 +23,10 @@ the key path and what is allowed. Sections (all optional except ``drive``; defau
   every combination is one run (a force in the grid replaces the schedule by a constant one);
 * ``[compare]``: ``fixed_forces_n`` (a list or ``{start, stop, num}``) with a ``matched``
   schedule: the matched run plus one run per fixed uniform force (matched versus fixed);
+* ``[target]``: ``speed_m_s`` (free head) or ``thrust_n`` (clamped), ``rel_tolerance``,
+  ``amplitude_min_rad``, ``amplitude_max_rad``, ``max_runs``: each run solves the angle
+  drive's amplitude that reaches the target (equal-speed / equal-thrust experiments,
+  :mod:`fishsim.experiments.target`);
 * ``[outputs]``: ``figures``, ``parquet``.
 
 A top-level ``kind = "module"`` file is a :class:`ModuleScenario` instead (the paper's module
@@ -234,6 +238,27 @@ class CompareSection(_Section):
     fixed_forces_n: Axis
 
 
+class TargetSection(_Section):
+    """Equal-speed / equal-thrust runs: each grid point solves the drive amplitude that reaches
+    the target (:mod:`fishsim.experiments.target`); the drive's amplitude is the first guess."""
+
+    speed_m_s: PositiveFloat | None = None
+    thrust_n: PositiveFloat | None = None
+    rel_tolerance: Annotated[float, Field(gt=0, le=0.1, allow_inf_nan=False)] = 0.01
+    amplitude_min_rad: Annotated[float, Field(gt=0, le=1.05, allow_inf_nan=False)] = 0.02
+    amplitude_max_rad: Annotated[float, Field(gt=0, le=1.05, allow_inf_nan=False)] = 0.8
+    max_runs: Annotated[int, Field(ge=2, le=50)] = 16
+
+    @model_validator(mode="after")
+    def _one_target(self) -> TargetSection:
+        if (self.speed_m_s is None) == (self.thrust_n is None):
+            raise ValueError("give exactly one of speed_m_s (free head) or thrust_n (clamped head)")
+        if self.amplitude_min_rad >= self.amplitude_max_rad:
+            raise ValueError(f"amplitude_min_rad ({self.amplitude_min_rad}) must be below amplitude_max_rad "
+                             f"({self.amplitude_max_rad})")
+        return self
+
+
 class OutputsSection(_Section):
     """What ``fishsim run`` writes besides the metrics CSV and the resolved scenario."""
 
@@ -254,10 +279,18 @@ class Scenario(_Section):
     run: RunSection = RunSection()
     sweep: SweepSection = SweepSection()
     compare: CompareSection | None = None
+    target: TargetSection | None = None
     outputs: OutputsSection = OutputsSection()
 
     @model_validator(mode="after")
     def _consistent(self) -> Scenario:
+        if self.target is not None:
+            if self.drive.kind != "angle" or self.drive.profile_times_s is not None or self.compare is not None:
+                raise ValueError("[target] solves the amplitude of an angle drive of one frequency per run: it needs "
+                                 "drive.kind = 'angle', no drive profile and no [compare]")
+            want = "speed_m_s" if self.fish.head == "free" else "thrust_n"
+            if getattr(self.target, want) is None:
+                raise ValueError(f"a {self.fish.head} head takes target.{want}")
         if self.compare is not None and (self.schedule.kind != "matched" or self.sweep.forces_n is not None):
             raise ValueError("compare.fixed_forces_n compares fixed forces with a matched schedule: it needs "
                              "schedule.kind = 'matched' and no sweep.forces_n")

@@ -182,3 +182,18 @@ def test_default_batch_size_from_sweep_and_workers() -> None:
     assert default_batch_size(25, 2) == 1
     assert default_batch_size(10_000, 2) == 32
     assert default_batch_size(1000, 16) == 3
+
+
+def _sleep_long_after_first(x: int) -> int:
+    if x > 0:
+        time.sleep(30)
+    return x
+
+
+def test_an_abandoned_local_sweep_does_not_wait_for_its_runs() -> None:
+    """Ctrl-C (the consumer stops) terminates the pool's workers instead of waiting on them."""
+    start = time.monotonic()
+    gen = ProcessExecutor(2, batch_size=1).map_unordered(_sleep_long_after_first, range(6))
+    assert next(gen) == (0, 0)
+    gen.close()
+    assert time.monotonic() - start < 20  # would be >= 30 s if close() waited for the sleeping runs

@@ -68,7 +68,8 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int | None, 
             recordings["worst"] = check_output_path(best.with_name("worst_run.rrd"))
     with tqdm(desc=scenario.name, unit="run") as bar:
         def progress(done: int, total: int) -> None:
-            bar.total = total
+            if bar.total is None:  # first call: resumed runs are not progress (keeps the rate and ETA honest)
+                bar.total, bar.initial = total, done
             bar.n = done
             bar.refresh()
 
@@ -81,6 +82,8 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int | None, 
     drive = "held" if scenario.drive.kind == "angle" else "free"
     if scenario.compare is not None:
         figures = _matched_vs_fixed(scenario, result.rows, out)
+    elif scenario.target is not None:
+        figures = _equal_target(scenario, result.rows, out, drive)
     elif scenario.outputs.figures:
         if head == "clamped":
             figures = [write_thrust_figure(result.rows, out)]
@@ -88,7 +91,7 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int | None, 
             figures = write_sweep_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head, drive)
             figures += write_efficiency_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head,
                                                 drive)
-    if scenario.compare is None and head == "free" and len(scenario.frequencies_hz) >= 2 \
+    if scenario.compare is None and scenario.target is None and head == "free" and len(scenario.frequencies_hz) >= 2 \
             and len(scenario.forces_n) >= 3:
         _ridge(scenario, result.rows, out, drive)
     failed = sum(1 for r in result.rows if r["status"] != "ok")
@@ -97,6 +100,33 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int | None, 
     for p in figures:
         click.echo(f"figure: {p}")
     _record_extremes(scenario, result.rows, recordings)
+
+
+def _equal_target(scenario, rows, out: Path, drive: str) -> list[Path]:
+    """Equal-speed (or equal-thrust) sweep: the tuned-vs-fixed gain (tuning_gain.json) and figures."""
+    import json
+
+    from fishsim.experiments.trends import tuning_gain
+    from fishsim.plots_equal_speed import write_equal_speed_figures
+
+    tgt = scenario.target
+    label = f"speed {tgt.speed_m_s:g} m/s" if tgt.speed_m_s is not None else f"thrust {tgt.thrust_n:g} N"
+    try:
+        gain = tuning_gain(rows)
+    except ValueError as exc:
+        click.echo(f"no tuned-vs-fixed gain: {exc}")
+    else:
+        summary = {"target": label, "frequencies_hz": gain.frequencies_hz.tolist(),
+                   "tuned_force_n": gain.tuned_force_n.tolist(), "tuned_cost_of_transport_j_kg_m": gain.tuned_cot.tolist(),
+                   "fixed_force_n": gain.fixed_force_n, "fixed_cost_of_transport_j_kg_m": gain.fixed_cot.tolist(),
+                   "gain": gain.gain.tolist(), "max_gain": gain.max_gain, "mean_gain": gain.mean_gain}
+        (out / "tuning_gain.json").write_text(json.dumps(summary, indent=2) + "\n")
+        click.echo(f"at equal {label}: tuned vs best fixed force ({gain.fixed_force_n:g} N): CoT gain "
+                   f"{gain.mean_gain:.3f} mean, {gain.max_gain:.3f} max over {gain.frequencies_hz.size} frequencies")
+    if not scenario.outputs.figures:
+        return []
+    return write_equal_speed_figures(rows, out, scenario.fish.spec(), scenario.fluid.spec(), scenario.fish.head,
+                                     drive, label)
 
 
 def _ridge(scenario, rows, out: Path, drive: str) -> None:

@@ -140,7 +140,9 @@ class ProcessExecutor:
         size = self.batch_size or default_batch_size(len(items), self.workers)
         call = _BatchCall(function, None)
         batches = _batches(items, size)
-        with ProcessPoolExecutor(max_workers=self.workers) as pool:
+        pool = ProcessPoolExecutor(max_workers=self.workers)
+        finished = False
+        try:
             pending: dict[Any, list[Any]] = {}
 
             def fill() -> None:
@@ -156,9 +158,18 @@ class ProcessExecutor:
                         results = future.result()
                     except BrokenProcessPool as exc:  # a worker process died: the pool is unusable
                         raise ExecutorError(f"a local worker process died ({exc}); finished runs are kept: "
-                                           "rerun with --resume") from None
+                                            "rerun with --resume") from None
                     yield from zip(batch, results)
                 fill()
+            finished = True
+        finally:
+            if finished:
+                pool.shutdown(wait=True)
+            else:  # interrupted (Ctrl-C, an error, the consumer stopped): do not wait for runs nobody collects
+                processes = list((getattr(pool, "_processes", None) or {}).values())
+                pool.shutdown(wait=False, cancel_futures=True)
+                for process in processes:
+                    process.terminate()
 
 
 class DaskExecutor:

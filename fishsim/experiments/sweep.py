@@ -125,7 +125,12 @@ def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
     spec = scenario.fish.spec()
     fluid = scenario.fluid.spec()
     base = {"run": point.index, "frequency_hz": point.frequency_hz if point.frequency_hz is not None else math.nan,
-            "force_n": point.force_n if point.force_n is not None else math.nan}
+            "force_n": point.force_n if point.force_n is not None else math.nan,
+            "amplitude_rad": scenario.drive.amplitude if scenario.drive.kind == "angle" else math.nan}
+    if scenario.target is not None:
+        from fishsim.experiments.target import target_row
+
+        return [target_row(scenario, point, base)]
     try:
         tr = simulate_point(scenario, point)
         rows = []
@@ -195,7 +200,8 @@ def _row_columns(n_modules: int) -> list[str]:
     """Every column a run row can have, in table order."""
     from fishsim.experiments.metrics import SwimMetrics
 
-    cols = ["run", "frequency_hz", "force_n", "segment", "segment_start_s", "status", "mean_force_command_n"]
+    cols = ["run", "frequency_hz", "force_n", "segment", "segment_start_s", "status", "mean_force_command_n",
+            "amplitude_rad", "target_runs"]
     for f in dataclasses.fields(SwimMetrics):
         if f.name in ("phase_lag_rad", "module_amplitude_rad"):
             cols += [f"{f.name}_{j}" for j in range(1, n_modules + 1)]

@@ -1,0 +1,185 @@
+"""Published trends, measured on our own sweeps.
+
+* :func:`tuning_gain` (equal-speed sweep): at each drive frequency the best internal force
+  (lowest cost of transport at the target speed) against the best single force for the whole
+  band (lowest band-mean cost of transport); gain = CoT_fixed / CoT_tuned >= 1 at every
+  frequency. Zhong et al. (Sci. Robot. 2021) report "up to double" the efficiency from tuning.
+* :func:`speed_vs_resonance` (fixed-amplitude sweep): for each internal force F, the highest
+  mean speed over the drive frequencies U_max(F) against the first wet mode f_1(F)
+  (``fishsim.modes``): a least-squares line U_max = a f_1 + b and its r². The 2016
+  serial-parallel variable-stiffness fish (Adv. Mech. Eng., doi 10.1177/1687814016660927)
+  reports U_max linear in the resonance frequency.
+* :func:`strouhal_at_ridge`: the Strouhal number of the fastest force at each frequency (the
+  same study: 0.25 < St < 0.35).
+* :func:`tension_speed_exponent` (equal-speed sweeps at several target speeds): the internal
+  force of the lowest cost of transport over the whole (frequency, force) grid, F_opt(U)
+  (refined along the force axis at the optimal frequency by a parabola), and
+  m of F_opt ∝ U^m (least squares on logs). Zhong et al. report tension ∝ U².
+
+The exponent of K_opt ∝ f^n is :func:`fishsim.experiments.ridge.ridge_analysis`'s.
+
+Rows are metric rows as ``fishsim run`` writes them (dicts with ``status``, ``frequency_hz``,
+``force_n`` and the metric columns; strings from a CSV are accepted). Units: Hz, N, m/s, J/(kg m).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["TuningGain", "tuning_gain", "LineFit", "speed_vs_resonance", "strouhal_at_ridge",
+           "PowerLaw", "tension_speed_exponent", "grid"]
+
+
+def grid(rows: list[dict[str, Any]], key: str) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """(frequencies (F,), forces (G,), values (F, G)) of the ``ok`` rows; NaN where missing or failed."""
+    ok = [r for r in rows if r.get("status") == "ok"]
+    freqs = np.array(sorted({float(r["frequency_hz"]) for r in rows}))
+    forces = np.array(sorted({float(r["force_n"]) for r in rows}))
+    values = np.full((freqs.size, forces.size), math.nan)
+    for r in ok:
+        v = r.get(key)
+        if v not in (None, ""):
+            values[np.searchsorted(freqs, float(r["frequency_hz"])), np.searchsorted(forces, float(r["force_n"]))] = float(v)
+    return freqs, forces, values
+
+
+@dataclass(frozen=True)
+class TuningGain:
+    """Tuned (best force per frequency) against fixed (best single force) at equal speed.
+
+    Attributes:
+        frequencies_hz: (F,) drive frequencies with a finished run at every force.
+        tuned_force_n: (F,) lowest-CoT force at each frequency.
+        tuned_cot: (F,) its cost of transport, J/(kg m).
+        fixed_force_n: the force of lowest band-mean CoT.
+        fixed_cot: (F,) that force's CoT at each frequency.
+        gain: (F,) fixed_cot / tuned_cot.
+        max_gain, mean_gain: over the band.
+    """
+
+    frequencies_hz: NDArray[np.float64]
+    tuned_force_n: NDArray[np.float64]
+    tuned_cot: NDArray[np.float64]
+    fixed_force_n: float
+    fixed_cot: NDArray[np.float64]
+    gain: NDArray[np.float64]
+    max_gain: float
+    mean_gain: float
+
+
+def tuning_gain(rows: list[dict[str, Any]], key: str = "cost_of_transport_j_kg_m") -> TuningGain:
+    """The efficiency gain of tuning across the band (module docstring). Forces where any
+    frequency failed are left out of the fixed choice; frequencies with no finished run are dropped.
+
+    Raises:
+        ValueError: fewer than 2 frequencies or 2 forces with finished runs.
+    """
+    freqs, forces, cot = grid(rows, key)
+    full = np.all(np.isfinite(cot), axis=0)  # forces that reached the target at every frequency
+    keep_f = np.any(np.isfinite(cot), axis=1)
+    if keep_f.sum() < 2 or full.sum() < 1 or np.isfinite(cot).sum(axis=1).max() < 2:
+        raise ValueError("the tuning gain needs finished runs at >= 2 frequencies and >= 2 forces, "
+                         "one force finished at every frequency")
+    freqs, cot = freqs[keep_f], cot[keep_f]
+    full = np.all(np.isfinite(cot), axis=0)
+    j_fixed = int(np.flatnonzero(full)[np.argmin(np.mean(cot[:, full], axis=0))])
+    j_tuned = np.nanargmin(cot, axis=1)
+    tuned = cot[np.arange(freqs.size), j_tuned]
+    fixed = cot[:, j_fixed]
+    gain = fixed / tuned
+    return TuningGain(freqs, forces[j_tuned], tuned, float(forces[j_fixed]), fixed, gain,
+                      float(np.max(gain)), float(np.mean(gain)))
+
+
+@dataclass(frozen=True)
+class LineFit:
+    """y = slope x + intercept by least squares over (x, y) samples, with r²."""
+
+    x: NDArray[np.float64]
+    y: NDArray[np.float64]
+    slope: float
+    intercept: float
+    r2: float
+
+
+def _line(x, y) -> LineFit:
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    slope, intercept = np.polyfit(x, y, 1)
+    resid = y - (slope * x + intercept)
+    ss = float(np.sum((y - y.mean()) ** 2))
+    return LineFit(x, y, float(slope), float(intercept), 1.0 - float(np.sum(resid ** 2)) / ss if ss > 0 else math.nan)
+
+
+def speed_vs_resonance(rows: list[dict[str, Any]], spec, fluid=None, head: str = "free",
+                       drive: str = "held") -> LineFit:
+    """U_max(F) (m/s, best over the frequency grid) against f_1(F) (Hz), forces whose best
+    frequency is interior to the grid only (an edge maximum may lie outside it).
+
+    Raises:
+        ValueError: fewer than 2 forces with an interior speed maximum.
+    """
+    from fishsim.experiments.ridge import parabola_argmax
+    from fishsim.modes import ModalAnalysis
+
+    freqs, forces, speed = grid(rows, "mean_speed_m_s")
+    analysis = ModalAnalysis(spec, head, drive, fluid)
+    f1, umax = [], []
+    for j, force in enumerate(forces):
+        _, best, interior = parabola_argmax(freqs, speed[:, j])
+        if interior:
+            f1.append(analysis.first_frequency(np.full((analysis.n_modules, 2), force)))
+            umax.append(best)
+    if len(f1) < 2:
+        raise ValueError(f"U_max against resonance needs >= 2 forces whose fastest frequency is inside the "
+                         f"frequency grid, got {len(f1)}")
+    return _line(f1, umax)
+
+
+def strouhal_at_ridge(rows: list[dict[str, Any]]) -> NDArray[np.float64]:
+    """(F,) Strouhal number of the fastest grid force at each drive frequency (NaN: none finished)."""
+    _, _, speed = grid(rows, "mean_speed_m_s")
+    _, _, st = grid(rows, "strouhal")
+    out = np.full(speed.shape[0], math.nan)
+    for i in range(speed.shape[0]):
+        if np.any(np.isfinite(speed[i])):
+            out[i] = st[i, int(np.nanargmax(speed[i]))]
+    return out
+
+
+@dataclass(frozen=True)
+class PowerLaw:
+    """y = c x^exponent by least squares on logs, with r² of the log fit."""
+
+    x: NDArray[np.float64]
+    y: NDArray[np.float64]
+    exponent: float
+    coefficient: float
+    r2: float
+
+
+def tension_speed_exponent(sweeps: dict[float, list[dict[str, Any]]],
+                           key: str = "cost_of_transport_j_kg_m") -> PowerLaw:
+    """m of F_opt ∝ U^m over equal-speed sweeps ``{target speed (m/s): rows}`` (module docstring).
+
+    Raises:
+        ValueError: fewer than 2 speeds with a finished run.
+    """
+    from fishsim.experiments.ridge import parabola_argmax
+
+    speeds, best = [], []
+    for speed, rows in sorted(sweeps.items()):
+        _, forces, cot = grid(rows, key)
+        if np.any(np.isfinite(cot)):
+            i, _ = np.unravel_index(int(np.nanargmin(cot)), cot.shape)
+            force, _, _ = parabola_argmax(forces, -cot[i])  # refined between grid forces
+            speeds.append(float(speed))
+            best.append(float(force))
+    if len(speeds) < 2:
+        raise ValueError(f"the tension-speed exponent needs >= 2 target speeds with finished runs, got {len(speeds)}")
+    fit = _line(np.log(speeds), np.log(best))
+    return PowerLaw(np.array(speeds), np.array(best), fit.slope, float(np.exp(fit.intercept)), fit.r2)
