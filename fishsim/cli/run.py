@@ -87,6 +87,7 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int | None, 
     elif scenario.outputs.figures:
         if head == "clamped":
             figures = [write_thrust_figure(result.rows, out)]
+            figures += _damped_response(scenario, result.rows, out)
         else:
             figures = write_sweep_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head, drive)
             figures += write_efficiency_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head,
@@ -100,6 +101,18 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int | None, 
     for p in figures:
         click.echo(f"figure: {p}")
     _record_extremes(scenario, result.rows, recordings)
+
+
+def _damped_response(scenario, rows, out: Path) -> list[Path]:
+    """damped_response.png for a tethered angle-driven sweep in a stream along the body (-x)."""
+    from fishsim.plots_damped import write_damped_response_figure
+
+    cx, cy = scenario.fluid.current_m_s
+    if scenario.drive.kind != "angle" or cy != 0.0 or cx > 0.0 or len(scenario.frequencies_hz) < 2 \
+            or not any(r["status"] == "ok" for r in rows):
+        return []
+    return [write_damped_response_figure(rows, out, scenario.fish.spec(), scenario.fluid.spec(), -cx,
+                                         scenario.drive.amplitude)]
 
 
 def _equal_target(scenario, rows, out: Path, drive: str) -> list[Path]:
