@@ -62,6 +62,7 @@ from fishsim.cli import replay as _replay  # noqa: E402,F401
 from fishsim.cli import evaluate as _evaluate  # noqa: E402,F401
 from fishsim.cli import modes as _modes  # noqa: E402,F401
 from fishsim.cli import damped as _damped  # noqa: E402,F401
+from fishsim.cli import trends as _trends  # noqa: E402,F401
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -4,8 +4,8 @@
   (lowest cost of transport at the target speed) against the best single force for the whole
   band (lowest band-mean cost of transport); gain = CoT_fixed / CoT_tuned >= 1 at every
   frequency. Zhong et al. (Sci. Robot. 2021) report "up to double" the efficiency from tuning.
-* :func:`speed_vs_resonance` (fixed-amplitude sweep): for each internal force F, the highest
-  mean speed over the drive frequencies U_max(F) against the first wet mode f_1(F)
+* :func:`speed_vs_resonance` (fixed-amplitude sweep): for each internal force F, the first
+  resonance peak of mean speed over drive frequency U_max(F) against the first wet mode f_1(F)
   (``fishsim.modes``): a least-squares line U_max = a f_1 + b and its r². The 2016
   serial-parallel variable-stiffness fish (Adv. Mech. Eng., doi 10.1177/1687814016660927)
   reports U_max linear in the resonance frequency.
@@ -117,11 +117,13 @@ def _line(x, y) -> LineFit:
 
 def speed_vs_resonance(rows: list[dict[str, Any]], spec, fluid=None, head: str = "free",
                        drive: str = "held") -> LineFit:
-    """U_max(F) (m/s, best over the frequency grid) against f_1(F) (Hz), forces whose best
-    frequency is interior to the grid only (an edge maximum may lie outside it).
+    """U_max(F) (m/s) against f_1(F) (Hz): for each force, the first resonance peak of speed
+    over drive frequency (the lowest interior local maximum, refined by the parabola through it
+    and its neighbours; a fish driven far above its first mode speeds up again towards the
+    second, which is not this peak). Forces without an interior peak are left out.
 
     Raises:
-        ValueError: fewer than 2 forces with an interior speed maximum.
+        ValueError: fewer than 2 forces with a peak inside the frequency grid.
     """
     from fishsim.experiments.ridge import parabola_argmax
     from fishsim.modes import ModalAnalysis
@@ -130,12 +132,16 @@ def speed_vs_resonance(rows: list[dict[str, Any]], spec, fluid=None, head: str =
     analysis = ModalAnalysis(spec, head, drive, fluid)
     f1, umax = [], []
     for j, force in enumerate(forces):
-        _, best, interior = parabola_argmax(freqs, speed[:, j])
-        if interior:
+        u = speed[:, j]
+        peaks = [k for k in range(1, freqs.size - 1) if np.isfinite(u[k - 1:k + 2]).all()
+                 and u[k] > u[k - 1] and u[k] >= u[k + 1]]
+        if peaks:
+            k = peaks[0]
+            _, best, _ = parabola_argmax(freqs[k - 1:k + 2], u[k - 1:k + 2])
             f1.append(analysis.first_frequency(np.full((analysis.n_modules, 2), force)))
             umax.append(best)
     if len(f1) < 2:
-        raise ValueError(f"U_max against resonance needs >= 2 forces whose fastest frequency is inside the "
+        raise ValueError(f"U_max against resonance needs >= 2 forces whose speed peaks inside the "
                          f"frequency grid, got {len(f1)}")
     return _line(f1, umax)
 

@@ -1,0 +1,101 @@
+"""``fishsim trends``: the published trends against ours, from finished sweep folders
+(fishsim.experiments.trends, fishsim.experiments.ridge)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import click
+
+from fishsim.cli import app
+
+_DIR = click.Path(exists=True, file_okay=False, path_type=Path)
+
+
+def _load(folder: Path):
+    from fishsim.experiments.sweep import read_table
+    from fishsim.scenario import ScenarioError, parse_scenario
+
+    table, resolved = folder / "metrics.csv", folder / "resolved_scenario.json"
+    if not table.exists() or not resolved.exists():
+        raise ScenarioError(f"{folder}: not a finished sweep folder (needs metrics.csv and resolved_scenario.json)")
+    scenario = parse_scenario(json.loads(resolved.read_text()), str(resolved))
+    return scenario, read_table(table)
+
+
+@app.command("trends")
+@click.option("--ridge-sweep", type=_DIR, default=None,
+              help="Fixed-amplitude free-swimming sweep (e.g. resonance_sweep): K_opt ∝ f^n and St at the ridge.")
+@click.option("--speed-sweep", type=_DIR, default=None,
+              help="Fixed-amplitude sweep over a wide frequency range (speed_resonance): U_max against f_1.")
+@click.option("--equal-speed", "equal", type=_DIR, multiple=True,
+              help="Equal-speed sweep folder ([target] speed_m_s); repeat for several speeds (tension ∝ U^m).")
+@click.option("--json", "json_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also write the table as JSON here.")
+def trends_command(ridge_sweep: Path | None, speed_sweep: Path | None, equal: tuple[Path, ...],
+                   json_path: Path | None) -> None:
+    """Published trends (Zhong et al. 2021; Adv. Mech. Eng. 2016) against ours, from sweep folders."""
+    from fishsim.experiments.ridge import ridge_analysis
+    from fishsim.experiments.trends import (grid, speed_vs_resonance, strouhal_at_ridge, tension_speed_exponent,
+                                            tuning_gain)
+
+    table: list[dict] = []
+
+    def row(trend: str, published: str, ours: str, value, source: Path | str) -> None:
+        table.append({"trend": trend, "published": published, "ours": ours, "value": value, "from": str(source)})
+
+    if ridge_sweep is not None:
+        sc, rows = _load(ridge_sweep)
+        freqs, forces, speed = grid(rows, "mean_speed_m_s")
+        drive = "held" if sc.drive.kind == "angle" else "free"
+        ridge = ridge_analysis(freqs, forces, speed, sc.fish.spec(), sc.fluid.spec(), sc.fish.head, drive)
+        row("K_opt ∝ f^n", "n ≈ 2 (Zhong 2021; stiffness ∝ f², AME 2016)", f"n = {ridge.exponent_n:.2f}",
+            ridge.exponent_n, ridge_sweep)
+        st = strouhal_at_ridge(rows)
+        ok = st[[p.interior for p in ridge.points]]
+        ok = ok[[math.isfinite(v) for v in ok]]
+        if ok.size:
+            row("St at the ridge", "0.25 < St < 0.35 (AME 2016)", f"{ok.min():.3f}-{ok.max():.3f}",
+                [float(ok.min()), float(ok.max())], ridge_sweep)
+    if speed_sweep is not None:
+        sc, rows = _load(speed_sweep)
+        drive = "held" if sc.drive.kind == "angle" else "free"
+        fit = speed_vs_resonance(rows, sc.fish.spec(), sc.fluid.spec(), sc.fish.head, drive)
+        row("U_max against resonance frequency", "linear (AME 2016)",
+            f"U_max = {fit.slope:.3f} f_1 {fit.intercept:+.3f} m/s, r² = {fit.r2:.4f} ({fit.x.size} forces)",
+            {"slope_m": fit.slope, "intercept_m_s": fit.intercept, "r2": fit.r2}, speed_sweep)
+    sweeps = {}
+    for folder in equal:
+        sc, rows = _load(folder)
+        if sc.target is None or sc.target.speed_m_s is None:
+            raise click.BadParameter(f"{folder} is not an equal-speed sweep (no [target] speed_m_s)",
+                                     param_hint="--equal-speed")
+        sweeps[sc.target.speed_m_s] = rows
+        try:
+            gain = tuning_gain(rows)
+        except ValueError as exc:
+            click.echo(f"{folder}: no tuning gain ({exc})")
+            continue
+        row(f"efficiency gain of tuning at {sc.target.speed_m_s:g} m/s", "up to 2× (Zhong 2021)",
+            f"max {gain.max_gain:.2f}×, mean {gain.mean_gain:.2f}× (vs best fixed {gain.fixed_force_n:g} N)",
+            {"max": gain.max_gain, "mean": gain.mean_gain}, folder)
+    if len(sweeps) >= 2:
+        law = tension_speed_exponent(sweeps)
+        row("tension at the efficiency optimum ∝ U^m", "m = 2 (Zhong 2021)",
+            f"m = {law.exponent:.2f} (r² {law.r2:.3f}; F_opt {', '.join(f'{f:.1f}' for f in law.y)} N at "
+            f"{', '.join(f'{u:g}' for u in law.x)} m/s)",
+            {"exponent": law.exponent, "speeds_m_s": law.x.tolist(), "forces_n": law.y.tolist()}, "equal-speed sweeps")
+    if not table:
+        raise click.UsageError("give at least one of --ridge-sweep, --speed-sweep, --equal-speed")
+    click.echo("| trend | published | ours |")
+    click.echo("|---|---|---|")
+    for r in table:
+        click.echo(f"| {r['trend']} | {r['published']} | {r['ours']} |")
+    if json_path is not None:
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = json_path.with_suffix(json_path.suffix + ".tmp")
+        tmp.write_text(json.dumps(table, indent=2) + "\n")
+        tmp.replace(json_path)
+        click.echo(f"trends: {json_path}")
