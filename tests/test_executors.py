@@ -20,8 +20,8 @@ import pytest
 
 from fishsim.cli import main
 from fishsim.experiments.executors import (DaskExecutor, ProcessExecutor, SerialExecutor, TaskLost,
-                                           WorkerVersionError, _BatchCall, default_batch_size, make_executor)
-from fishsim.experiments.sweep import run_sweep
+                                           WorkerVersionError, _Checked, make_executor)
+from fishsim.experiments.sweep import batch_size, run_sweep
 from fishsim.scenario import parse_scenario
 
 dask = pytest.importorskip("distributed")
@@ -52,13 +52,13 @@ def _same(rows_a, rows_b) -> None:
 
 
 def test_embedded_local_cluster_equals_the_local_pool(scenario, local_rows, tmp_path) -> None:
-    result = run_sweep(scenario, tmp_path / "dask", executor=DaskExecutor(workers=2, batch_size=2))
+    result = run_sweep(scenario, tmp_path / "dask", executor=DaskExecutor(workers=2), runs_per_task=2)
     _same(result.rows, local_rows)
 
 
 def test_serial_and_batched_pool_equal_the_local_pool(scenario, local_rows, tmp_path) -> None:
     _same(run_sweep(scenario, tmp_path / "serial", executor=SerialExecutor()).rows, local_rows)
-    _same(run_sweep(scenario, tmp_path / "batched", executor=ProcessExecutor(2, batch_size=4)).rows, local_rows)
+    _same(run_sweep(scenario, tmp_path / "one", executor=ProcessExecutor(2), runs_per_task=1).rows, local_rows)
 
 
 def _dask_cli() -> list[str]:
@@ -123,8 +123,8 @@ def test_real_scheduler_and_workers_give_the_same_rows_and_a_killed_worker_loses
             cluster.workers[0].kill()
             killed.append(done)
 
-    executor = DaskExecutor(cluster.address, batch_size=1, max_in_flight=4, connect_timeout_s=30)
-    result = run_sweep(scenario, out, executor=executor, progress=progress)
+    executor = DaskExecutor(cluster.address, max_in_flight=4, connect_timeout_s=30)
+    result = run_sweep(scenario, out, executor=executor, progress=progress, runs_per_task=1)
     assert killed, "the worker was never killed"
     assert cluster.workers[0].poll() is not None
     # its tasks were rerun on the other worker: every run finished, row for row the local pool's
@@ -133,7 +133,7 @@ def test_real_scheduler_and_workers_give_the_same_rows_and_a_killed_worker_loses
 
 
 def test_a_task_whose_worker_keeps_dying_is_a_lost_row(tmp_path) -> None:
-    executor = DaskExecutor(workers=1, batch_size=1, allowed_failures=0)
+    executor = DaskExecutor(workers=1, allowed_failures=0)
     got = dict(executor.map_unordered(_die_on_three, [1, 2, 3]))
     assert got[1] == 2 and got[2] == 4
     assert isinstance(got[3], TaskLost) and "worker died" in got[3].reason
@@ -145,20 +145,21 @@ def _die_on_three(x: int) -> int:
     return 2 * x
 
 
-def test_lost_runs_become_failed_rows_and_the_others_are_kept(scenario, tmp_path) -> None:
-    class LosesOne:
+def test_lost_tasks_become_failed_rows_and_the_others_are_kept(scenario, tmp_path) -> None:
+    class LosesSecond:
         def map_unordered(self, function, items):
-            for item in items:
-                yield item, (TaskLost("worker gone") if item.index == 1 else function(item))
+            for k, batch in enumerate(items):
+                yield batch, (TaskLost("worker gone") if k == 1 else function(batch))
 
-    result = run_sweep(scenario, tmp_path / "lost", executor=LosesOne())
+    result = run_sweep(scenario, tmp_path / "lost", executor=LosesSecond(), runs_per_task=2)
     status = [r["status"] for r in result.rows]
-    assert status[1] == "failed: worker gone" and status.count("ok") == len(status) - 1
+    assert status[2:4] == ["failed: worker gone"] * 2 and status.count("ok") == len(status) - 2
+    assert result.rows[2]["frequency_hz"] == 1.6 and result.rows[2]["force_n"] == 100.0
 
 
 def test_a_worker_of_another_version_is_refused_naming_both() -> None:
     with pytest.raises(WorkerVersionError, match=r"runs fishsim 0\.1\.0 but the client runs fishsim 9\.9"):
-        _BatchCall(abs, "9.9")([1])
+        _Checked(abs, "9.9")(1)
 
 
 def test_missing_dask_is_a_clear_error(monkeypatch, capsys, tmp_path) -> None:
@@ -178,10 +179,11 @@ def test_scheduler_needs_dask_executor() -> None:
         make_executor("local", scheduler="tcp://127.0.0.1:8786")
 
 
-def test_default_batch_size_from_sweep_and_workers() -> None:
-    assert default_batch_size(25, 2) == 1
-    assert default_batch_size(10_000, 2) == 32
-    assert default_batch_size(1000, 16) == 3
+def test_default_workers_and_batch_size_from_the_cores() -> None:
+    from fishsim.experiments.executors import default_workers
+
+    assert make_executor("local").workers == default_workers() or default_workers() == 1
+    assert batch_size(25, 2) == 4 and batch_size(10_000, 2) == 8
 
 
 def _sleep_long_after_first(x: int) -> int:
@@ -193,7 +195,7 @@ def _sleep_long_after_first(x: int) -> int:
 def test_an_abandoned_local_sweep_does_not_wait_for_its_runs() -> None:
     """Ctrl-C (the consumer stops) terminates the pool's workers instead of waiting on them."""
     start = time.monotonic()
-    gen = ProcessExecutor(2, batch_size=1).map_unordered(_sleep_long_after_first, range(6))
+    gen = ProcessExecutor(2).map_unordered(_sleep_long_after_first, range(6))
     assert next(gen) == (0, 0)
     gen.close()
     assert time.monotonic() - start < 20  # would be >= 30 s if close() waited for the sleeping runs

@@ -24,7 +24,7 @@ from fishsim.scenario import ModuleScenario, ScenarioError, load_scenario
 @click.option("--scheduler", default=None, metavar="ADDRESS",
               help="With --executor dask: a running scheduler, e.g. tcp://HOST:8786 (default: start a LocalCluster).")
 @click.option("--batch-size", type=click.IntRange(min=1), default=None,
-              help="Runs per task (default: chosen from the sweep size and the worker count).")
+              help="Grid points per worker task (default: chosen from the sweep size and the worker count).")
 @click.option("--resume", is_flag=True, help="Continue an interrupted sweep in --out, skipping finished runs.")
 @click.option("--rrd", "rrd_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Rerun recording of the fastest run (default <out>/best_run.rrd; the slowest run of a "
@@ -48,7 +48,7 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int | None, 
     from fishsim.viz import check_output_path
 
     try:
-        executor = make_executor(executor_name, workers=workers, scheduler=scheduler, batch_size=batch_size)
+        executor = make_executor(executor_name, workers=workers, scheduler=scheduler)
     except ImportError as exc:
         raise click.UsageError(str(exc)) from None
     scenario = load_scenario(scenario_file)
@@ -74,7 +74,8 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int | None, 
             bar.refresh()
 
         try:
-            result = run_sweep(scenario, out, executor=executor, resume=resume, progress=progress)
+            result = run_sweep(scenario, out, executor=executor, resume=resume, progress=progress,
+                               runs_per_task=batch_size)
         except ExecutorError as exc:
             raise click.ClickException(str(exc)) from None
     figures = []

@@ -7,10 +7,10 @@ could not be completed by the engine (its worker died more often than the engine
 yielded as ``(item, TaskLost(reason))`` instead of a result, so the sweep records a failed row
 and goes on; nothing already yielded is affected.
 
-Items travel in batches (``batch_size`` items per task) so that the per-task overhead of a
-cluster stays small against short runs, and only a bounded number of batches is in flight at
-once (memory flat however long the sweep). :func:`default_workers` and
-:func:`default_batch_size` pick both from the core count and the sweep size.
+Each item is one task (a sweep's item is a batch of grid points,
+:func:`fishsim.experiments.sweep.batch_size`, run by one compiled ``BatchSimulator``), and only
+a bounded number of tasks is in flight at once (memory flat however long the sweep).
+:func:`default_workers` picks the worker count from the cores this process may use.
 
 Dask (optional extra ``fishsim[dask]``): :class:`DaskExecutor` starts an embedded
 ``distributed.LocalCluster`` when given no scheduler address, or connects to a running
@@ -24,14 +24,14 @@ from __future__ import annotations
 
 import itertools
 import os
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
 __all__ = ["TaskLost", "ExecutorError", "WorkerVersionError", "SerialExecutor", "ProcessExecutor", "DaskExecutor",
-           "default_workers", "default_batch_size", "make_executor", "EXECUTORS"]
+           "default_workers", "make_executor", "EXECUTORS"]
 
 EXECUTORS = ("local", "dask")
 """Executor names the CLI accepts (``--executor``)."""
@@ -63,31 +63,16 @@ def default_workers() -> int:
     return max(1, cores)
 
 
-def default_batch_size(n_items: int, workers: int) -> int:
-    """Items per task: about 16 batches per worker (load balance) and at most 32 items each
-    (a lost batch costs little), at least 1."""
-    if n_items <= 0:
-        return 1
-    return max(1, min(32, n_items // (16 * max(1, workers))))
+class _Checked:
+    """``function(item)`` after checking the worker's fishsim version against the client's (picklable)."""
 
-
-def _batches(items: Iterable[Any], size: int) -> Iterator[list[Any]]:
-    it = iter(items)
-    while batch := list(itertools.islice(it, size)):
-        yield batch
-
-
-class _BatchCall:
-    """``function`` over a batch, checking the worker's fishsim version first (picklable)."""
-
-    def __init__(self, function: Callable[[Any], Any], client_version: str | None) -> None:
+    def __init__(self, function: Callable[[Any], Any], client_version: str) -> None:
         self.function = function
         self.client_version = client_version
 
-    def __call__(self, batch: list[Any]) -> list[Any]:
-        if self.client_version is not None:
-            _check_version(self.client_version)
-        return [self.function(item) for item in batch]
+    def __call__(self, item: Any) -> Any:
+        _check_version(self.client_version)
+        return self.function(item)
 
 
 def _fishsim_version() -> str:
@@ -103,11 +88,6 @@ def _check_version(client_version: str, worker: str = "this worker") -> None:
                                  "install the client's version on every worker")
 
 
-def _check_batch_size(batch_size: int | None) -> None:
-    if batch_size is not None and (isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size < 1):
-        raise ValueError(f"batch_size must be an integer >= 1 or None (chosen from the sweep), got {batch_size!r}")
-
-
 class SerialExecutor:
     """Runs the items one after another in this process (debugging, tests, ``--workers 1``)."""
 
@@ -121,45 +101,38 @@ class ProcessExecutor:
 
     Args:
         workers: processes (default: :func:`default_workers`).
-        batch_size: items per task (default: :func:`default_batch_size`).
-        max_in_flight: batches submitted and not yet collected (default 2 x workers).
+        max_in_flight: tasks submitted and not yet collected (default 2 x workers).
     """
 
-    def __init__(self, workers: int | None = None, batch_size: int | None = None,
-                 max_in_flight: int | None = None) -> None:
+    def __init__(self, workers: int | None = None, max_in_flight: int | None = None) -> None:
         workers = default_workers() if workers is None else workers
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-        _check_batch_size(batch_size)
         self.workers = workers
-        self.batch_size = batch_size
         self.max_in_flight = max_in_flight if max_in_flight is not None else 2 * workers
 
     def map_unordered(self, function, items):
-        items = list(items)
-        size = self.batch_size or default_batch_size(len(items), self.workers)
-        call = _BatchCall(function, None)
-        batches = _batches(items, size)
+        items = iter(items)
         pool = ProcessPoolExecutor(max_workers=self.workers)
         finished = False
         try:
             pending: dict[Any, list[Any]] = {}
 
             def fill() -> None:
-                for batch in itertools.islice(batches, max(0, self.max_in_flight - len(pending))):
-                    pending[pool.submit(call, batch)] = batch
+                for item in itertools.islice(items, max(0, self.max_in_flight - len(pending))):
+                    pending[pool.submit(function, item)] = item
 
             fill()
             while pending:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
-                    batch = pending.pop(future)
+                    item = pending.pop(future)
                     try:
-                        results = future.result()
+                        result = future.result()
                     except BrokenProcessPool as exc:  # a worker process died: the pool is unusable
                         raise ExecutorError(f"a local worker process died ({exc}); finished runs are kept: "
                                             "rerun with --resume") from None
-                    yield from zip(batch, results)
+                    yield item, result
                 fill()
             finished = True
         finally:
@@ -173,35 +146,32 @@ class ProcessExecutor:
 
 
 class DaskExecutor:
-    """Runs the batches as Dask tasks on a ``distributed`` cluster.
+    """Runs the items as Dask tasks on a ``distributed`` cluster.
 
     Args:
         scheduler: a scheduler address (``tcp://HOST:PORT``) or None to start an embedded
             ``LocalCluster`` of ``workers`` single-threaded worker processes for this sweep.
         workers: worker processes of the embedded cluster (default :func:`default_workers`;
-            ignored with a scheduler address).
-        batch_size: items per task (default :func:`default_batch_size` over the cluster's
-            threads).
-        max_in_flight: batches submitted and not yet collected (default 2 x the cluster's threads).
+            with a scheduler address only the sweep's batch size is chosen from it).
+        max_in_flight: tasks submitted and not yet collected (default 2 x the cluster's threads).
         connect_timeout_s: how long to wait for the scheduler and for at least one worker, s.
         allowed_failures: how often a task may lose its worker before it is given up
             (distributed's ``scheduler.allowed-failures``, applied to the embedded cluster; an
-            external scheduler keeps its own setting). A given-up batch yields :class:`TaskLost`.
+            external scheduler keeps its own setting). A given-up task yields :class:`TaskLost`.
 
     Raises:
         ImportError: dask / distributed are not installed (names the extra to install).
     """
 
-    def __init__(self, scheduler: str | None = None, workers: int | None = None, batch_size: int | None = None,
-                 max_in_flight: int | None = None, connect_timeout_s: float = 30.0, allowed_failures: int = 3) -> None:
+    def __init__(self, scheduler: str | None = None, workers: int | None = None, max_in_flight: int | None = None,
+                 connect_timeout_s: float = 30.0, allowed_failures: int = 3) -> None:
         require_dask()
-        _check_batch_size(batch_size)
         workers = default_workers() if workers is None else workers
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
         if scheduler is not None and not (isinstance(scheduler, str) and "://" in scheduler):
             raise ValueError(f"scheduler must be an address like tcp://HOST:PORT, got {scheduler!r}")
-        self.scheduler, self.workers, self.batch_size = scheduler, workers, batch_size
+        self.scheduler, self.workers = scheduler, workers
         self.max_in_flight, self.connect_timeout_s = max_in_flight, float(connect_timeout_s)
         self.allowed_failures = int(allowed_failures)
 
@@ -212,7 +182,7 @@ class DaskExecutor:
         if self.scheduler is None:
             with dask.config.set({"distributed.scheduler.allowed-failures": self.allowed_failures}):
                 cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1, processes=True,
-                                       dashboard_address=None, host="127.0.0.1")
+                                       dashboard_address="127.0.0.1:0", host="127.0.0.1")
             return Client(cluster, timeout=self.connect_timeout_s), cluster
         try:
             client = Client(self.scheduler, timeout=self.connect_timeout_s)
@@ -230,7 +200,7 @@ class DaskExecutor:
         from distributed import as_completed
         from distributed.scheduler import KilledWorker
 
-        items = list(items)
+        items = iter(items)
         client, cluster = self._client()
         try:
             version = _fishsim_version()
@@ -239,31 +209,26 @@ class DaskExecutor:
                     raise WorkerVersionError(f"Dask worker {address} runs fishsim {theirs} but the client runs "
                                              f"fishsim {version}: install the client's version on every worker")
             threads = max(1, sum(client.nthreads().values()))
-            size = self.batch_size or default_batch_size(len(items), threads)
             limit = self.max_in_flight if self.max_in_flight is not None else 2 * threads
-            call = _BatchCall(function, version)
-            batches = _batches(items, size)
-            pending: dict[Any, list[Any]] = {}
+            call = _Checked(function, version)
+            pending: dict[Any, Any] = {}
             queue = as_completed()
 
             def submit(n: int) -> None:
-                for batch in itertools.islice(batches, n):
-                    future = client.submit(call, batch, pure=False)
-                    pending[future] = batch
+                for item in itertools.islice(items, n):
+                    future = client.submit(call, item, pure=False)
+                    pending[future] = item
                     queue.add(future)
 
             submit(limit)
             for future in queue:
-                batch = pending.pop(future)
+                item = pending.pop(future)
                 try:
-                    results = future.result()
+                    result = future.result()
                 except KilledWorker as exc:
-                    lost = TaskLost(f"Dask gave the task up after its worker died {self.allowed_failures + 1} "
-                                    f"times ({exc})" if self.scheduler is None else f"Dask gave the task up: {exc}")
-                    results = [lost] * len(batch)
-                except WorkerVersionError:
-                    raise
-                yield from zip(batch, results)
+                    result = TaskLost(f"Dask gave the task up after its worker died {self.allowed_failures + 1} "
+                                      f"times ({exc})" if self.scheduler is None else f"Dask gave the task up: {exc}")
+                yield item, result
                 future.release()
                 submit(1)
         finally:
@@ -282,8 +247,7 @@ def require_dask() -> None:
                           "pip install 'fishsim[dask]'") from None
 
 
-def make_executor(name: str = "local", *, workers: int | None = None, scheduler: str | None = None,
-                  batch_size: int | None = None):
+def make_executor(name: str = "local", *, workers: int | None = None, scheduler: str | None = None):
     """The executor called ``name`` (``"local"`` or ``"dask"``, :data:`EXECUTORS`).
 
     ``local`` with one worker runs in this process (:class:`SerialExecutor`); a ``scheduler``
@@ -297,8 +261,8 @@ def make_executor(name: str = "local", *, workers: int | None = None, scheduler:
         if scheduler is not None:
             raise ValueError("--scheduler needs --executor dask (the local executor runs on this machine only)")
         workers = default_workers() if workers is None else workers
-        return SerialExecutor() if workers == 1 else ProcessExecutor(workers, batch_size)
+        return SerialExecutor() if workers == 1 else ProcessExecutor(workers)
     if name == "dask":
-        return DaskExecutor(scheduler, workers, batch_size)
+        return DaskExecutor(scheduler, workers)
     raise ValueError(f"executor must be one of {', '.join(EXECUTORS)}, got {name!r}")
 
