@@ -47,7 +47,7 @@ def write_equal_speed_figures(rows: list[dict[str, Any]], out_dir: str | Path, s
             for ax in (ax_c, ax_p):
                 ax.axvline(match, color=colours[i], ls="--", lw=1.0)
     ax_c.set_ylabel("cost of transport (J/(kg m))")
-    ax_c.set_title(f"At equal {target_label}: dashed = modal match force (first wet mode = drive)")
+    ax_c.set_title(f"At equal {target_label}: dashed = modal match force (first wet mode = drive)", fontsize=10)
     ax_c.legend(fontsize=8, title="drive frequency")
     ax_p.set_ylabel("mean drive power (W)")
     ax_p.set_xlabel("uniform internal force (N)")
@@ -65,7 +65,7 @@ def write_equal_speed_figures(rows: list[dict[str, Any]], out_dir: str | Path, s
     ax, ax_g = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
     ax.plot(gain.frequencies_hz, gain.tuned_cot, "o-", label="tuned: best force at each frequency")
     for f, c, force in zip(gain.frequencies_hz, gain.tuned_cot, gain.tuned_force_n):
-        ax.annotate(f"{force:g} N", (f, c), textcoords="offset points", xytext=(0, -12), fontsize=7, ha="center")
+        ax.annotate(f"{force:g} N", (f, c), textcoords="offset points", xytext=(0, 6), fontsize=7, ha="center")
     ax.plot(gain.frequencies_hz, gain.fixed_cot, "s--", label=f"fixed: best single force ({gain.fixed_force_n:g} N)")
     ax.set_ylabel("cost of transport (J/(kg m))")
     ax.set_title(f"Tuned vs fixed stiffness at equal {target_label}")

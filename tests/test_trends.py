@@ -50,6 +50,13 @@ def test_tension_speed_exponent_is_exact_for_a_power_law() -> None:
     assert law.exponent == pytest.approx(2.0, abs=1e-9) and law.r2 == pytest.approx(1.0)
 
 
+def test_tension_optimum_at_the_grid_edge_is_refused() -> None:
+    forces = np.linspace(10, 100, 10)
+    sweeps = {u: _rows([1.8], forces, [[1 + F for F in forces]]) for u in (0.25, 0.35)}  # optimum at 10 N
+    with pytest.raises(ValueError, match=r"at the grid's edge: 0.25 m/s \(10 N at 1.8 Hz\)"):
+        tension_speed_exponent(sweeps)
+
+
 @pytest.fixture(scope="module")
 def short_grid(tmp_path_factory):
     """3 forces x 6 frequencies around their first modes (1.48 / 1.88 / 2.21 Hz), 6 s runs."""

@@ -82,7 +82,13 @@ def trends_command(ridge_sweep: Path | None, speed_sweep: Path | None, equal: tu
             f"max {gain.max_gain:.2f}×, mean {gain.mean_gain:.2f}× (vs best fixed {gain.fixed_force_n:g} N)",
             {"max": gain.max_gain, "mean": gain.mean_gain}, folder)
     if len(sweeps) >= 2:
-        law = tension_speed_exponent(sweeps)
+        try:
+            law = tension_speed_exponent(sweeps)
+        except ValueError as exc:
+            row("tension at the efficiency optimum ∝ U^m", "m = 2 (Zhong 2021)", f"not measured: {exc}", None,
+                "equal-speed sweeps")
+            law = None
+    if len(sweeps) >= 2 and law is not None:
         row("tension at the efficiency optimum ∝ U^m", "m = 2 (Zhong 2021)",
             f"m = {law.exponent:.2f} (r² {law.r2:.3f}; F_opt {', '.join(f'{f:.1f}' for f in law.y)} N at "
             f"{', '.join(f'{u:g}' for u in law.x)} m/s)",

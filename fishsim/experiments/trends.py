@@ -13,7 +13,8 @@
   same study: 0.25 < St < 0.35).
 * :func:`tension_speed_exponent` (equal-speed sweeps at several target speeds): the internal
   force of the lowest cost of transport over the whole (frequency, force) grid, F_opt(U)
-  (refined along the force axis at the optimal frequency by a parabola), and
+  (refined along the force axis at the optimal frequency by a parabola; a speed whose optimum
+  sits at the force grid's edge is refused, since the optimum may lie beyond it), and
   m of F_opt ∝ U^m (least squares on logs). Zhong et al. report tension ∝ U².
 
 The exponent of K_opt ∝ f^n is :func:`fishsim.experiments.ridge.ridge_analysis`'s.
@@ -177,15 +178,19 @@ def tension_speed_exponent(sweeps: dict[float, list[dict[str, Any]]],
     """
     from fishsim.experiments.ridge import parabola_argmax
 
-    speeds, best = [], []
+    speeds, best, edge = [], [], []
     for speed, rows in sorted(sweeps.items()):
         _, forces, cot = grid(rows, key)
         if np.any(np.isfinite(cot)):
             i, _ = np.unravel_index(int(np.nanargmin(cot)), cot.shape)
-            force, _, _ = parabola_argmax(forces, -cot[i])  # refined between grid forces
+            force, _, interior = parabola_argmax(forces, -cot[i])  # refined between grid forces
+            if not interior:  # the optimum may lie beyond the grid: not a measurement
+                edge.append(f"{speed:g} m/s ({force:g} N at {grid(rows, key)[0][i]:g} Hz)")
+                continue
             speeds.append(float(speed))
             best.append(float(force))
     if len(speeds) < 2:
-        raise ValueError(f"the tension-speed exponent needs >= 2 target speeds with finished runs, got {len(speeds)}")
+        raise ValueError("the tension-speed exponent needs >= 2 target speeds whose efficiency optimum lies inside "
+                         f"the force grid; at the grid's edge: {', '.join(edge) or 'none'}")
     fit = _line(np.log(speeds), np.log(best))
     return PowerLaw(np.array(speeds), np.array(best), fit.slope, float(np.exp(fit.intercept)), fit.r2)
