@@ -29,7 +29,7 @@ from fishsim.damped_modes import DampedModalAnalysis
 from fishsim.drive import AngleDrive
 from fishsim.experiments.metrics import compute_metrics
 from fishsim.hydro import FluidSpec
-from fishsim.modes import ModalAnalysis, wet_modes
+from fishsim.modes import wet_modes
 from fishsim.sim import Simulator
 
 CLAMPED = default_fish(4, "clamped")
@@ -135,3 +135,18 @@ def test_shipped_tethered_damped_scenario_shortened(tmp_path) -> None:
     assert thrust[1] > thrust[0] and thrust[1] > thrust[2]
     fr = DampedModalAnalysis(CLAMPED, "clamped", 0.1).frequency_response(55.0, [0.35, 0.5, 0.7], 0.05, module=0)
     np.testing.assert_allclose([r["module_amplitude_rad_1"] / 0.05 for r in rows], fr.module_amplitude[:, 0], rtol=0.04)
+
+
+def test_damped_modes_command(capsys) -> None:
+    from fishsim.cli import main
+    import json
+
+    assert main(["damped-modes", "--flow-speed", "0.1", "--amplitude", "0.05", "--force", "55",
+                 "--frequencies", "0.3", "0.9", "31", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    (entry,) = out["forces"]
+    assert entry["undamped_first_hz"] == pytest.approx(0.4968, abs=1e-4)
+    assert entry["flow_modes"][0]["damping_ratio"] == pytest.approx(0.145, abs=0.005)
+    assert entry["module1_peak_ratio"] == pytest.approx(1.08, abs=0.01)
+    assert main(["damped-modes", "--force", "500"]) == 2
+    assert "outside the fish's actuator range" in capsys.readouterr().err

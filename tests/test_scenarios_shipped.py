@@ -35,6 +35,14 @@ SHORTER: dict[str, dict[str, dict[str, Any]]] = {
                               "drive": {"profile_times_s": [0.0, 5.0, 10.0]},
                               "compare": {"fixed_forces_n": [35.0, 50.0, 65.0, 80.0]}},
     "paper_module.toml": {},
+    # the forms tests/test_target.py, test_trends.py and test_damped_modes.py run
+    "equal_speed.toml": {"run": {"duration_s": 6.0},
+                         "sweep": {"frequencies_hz": [1.6, 1.9], "forces_n": [10.0, 55.0, 100.0]}},
+    "speed_resonance.toml": {"run": {"duration_s": 6.0},
+                             "sweep": {"frequencies_hz": [1.2, 1.5, 1.8, 2.0, 2.25, 2.5],
+                                       "forces_n": [10.0, 55.0, 100.0]}},
+    "tethered_damped.toml": {"sweep": {"frequencies_hz": [0.35, 0.5, 0.7], "forces_n": [55.0]}},
+    "scale_sweep.toml": {"sweep": {"frequencies_hz": [1.6, 2.0], "forces_n": [10.0, 55.0, 100.0]}},
 }
 
 

@@ -70,6 +70,16 @@ def test_simulated_root_find_reaches_the_speed_and_refuses_the_unreachable(tmp_p
     assert math.isnan(bad["amplitude_rad"])
 
 
+def test_equal_thrust_root_find_on_a_clamped_head(tmp_path) -> None:
+    """Tethered in 0.3 m/s at 1.5 Hz, 55 N: 1 N of mean thrust within 1 % (measured: 0.286 rad,
+    0.9994 N, 4 runs)."""
+    sc = parse_scenario({**SHORT, "fish": {"head": "clamped"}, "fluid": {"current_m_s": [-0.3, 0.0]},
+                         "target": {"thrust_n": 1.0}, "sweep": {"frequencies_hz": [1.5], "forces_n": [55.0]}})
+    (row,) = run_sweep(sc, tmp_path / "thr", executor=SerialExecutor()).rows
+    assert row["status"] == "ok" and abs(row["mean_thrust_n"] - 1.0) <= 0.01
+    assert 0.1 < row["amplitude_rad"] < 0.5
+
+
 def test_target_section_is_validated() -> None:
     with pytest.raises(ScenarioError, match="a clamped head takes target.thrust_n"):
         parse_scenario({**SHORT, "fish": {"head": "clamped"}})
