@@ -28,7 +28,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from fishsim.experiments.executors import ProcessExecutor, SerialExecutor, TaskLost
-from fishsim.experiments.metrics import MetricsError, compute_metrics
+from fishsim.experiments.metrics import MetricsError, compute_metrics, metrics_status
 from fishsim.scenario import Scenario, ScenarioError
 
 __all__ = ["RunPoint", "plan_runs", "run_point", "run_points", "simulate_points", "batch_size", "Executor", "SerialExecutor", "ProcessExecutor",
@@ -111,7 +111,8 @@ def simulate_point(scenario: Scenario, point: RunPoint):
     from fishsim.sim import Simulator
 
     sim = Simulator(scenario.fish.spec(), fluid=scenario.fluid.spec(), drive=scenario.drive.build(point.frequency_hz),
-                    forces=_schedule(scenario, point), dt=scenario.run.dt_s, integrator=scenario.run.integrator)
+                    forces=_schedule(scenario, point), dt=scenario.run.dt_s, integrator=scenario.run.integrator,
+                    allow_large_dt=scenario.run.allow_large_dt)
     return sim.run(scenario.run.duration_s, record_every=scenario.run.record_every)
 
 
@@ -129,7 +130,8 @@ def simulate_points(scenario: Scenario, points: list[RunPoint]) -> list[Any]:
 
             batch = BatchSimulator(scenario.fish.spec(), fluid=scenario.fluid.spec(),
                                    drives=[scenario.drive.build(p.frequency_hz) for p in points],
-                                   forces=[_schedule(scenario, p) for p in points], dt=scenario.run.dt_s, threads=1)
+                                   forces=[_schedule(scenario, p) for p in points], dt=scenario.run.dt_s, threads=1,
+                                   allow_large_dt=scenario.run.allow_large_dt)
         except (ImportError, ValueError, TypeError):
             batch = None
         if batch is not None:
@@ -196,7 +198,7 @@ def _rows(scenario: Scenario, point: RunPoint, tr: Any) -> list[dict[str, Any]]:
             piece = tr if a == float(tr.t[0]) and b == float(tr.t[-1]) else _slice(tr, a, b)
             m = compute_metrics(piece, spec, fluid=fluid)
             command = np.asarray(piece.force_command)
-            rows.append({**base, "segment": k, "segment_start_s": a, "status": "ok",
+            rows.append({**base, "segment": k, "segment_start_s": a, "status": metrics_status(m, spec),
                          "mean_force_command_n": float(command.mean()), **m.as_row()})
         return rows
     except (SimulationError, MetricsError) as exc:

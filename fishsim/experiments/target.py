@@ -185,7 +185,7 @@ def target_row(scenario, point, base: dict) -> dict:
         point: the :class:`fishsim.experiments.sweep.RunPoint`.
         base: the row's grid columns (run, frequency_hz, force_n, ...).
     """
-    from fishsim.experiments.metrics import MetricsError, compute_metrics
+    from fishsim.experiments.metrics import MetricsError, compute_metrics, metrics_status
     from fishsim.experiments.sweep import simulate_point
     from fishsim.sim import SimulationError
 
@@ -212,5 +212,5 @@ def target_row(scenario, point, base: dict) -> dict:
     except (SimulationError, MetricsError) as exc:  # pragma: no cover - evaluate's errors are caught above
         return {**head, "amplitude_rad": math.nan, "status": f"failed: {exc}"}
     m, tr = res.payload
-    return {**head, "amplitude_rad": res.amplitude_rad, "target_runs": res.runs, "status": "ok",
+    return {**head, "amplitude_rad": res.amplitude_rad, "target_runs": res.runs, "status": metrics_status(m, spec),
             "mean_force_command_n": float(tr.force_command.mean()), **m.as_row()}
