@@ -355,8 +355,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.json:
         import json
 
-        with open(args.json, "w") as fh:
-            json.dump(summary, fh, indent=2)
+        from fishsim.atomic import write_text
+
+        write_text(args.json, json.dumps(summary, indent=2))
 
 
 if __name__ == "__main__":

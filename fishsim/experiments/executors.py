@@ -26,7 +26,6 @@ import itertools
 import os
 from collections.abc import Callable
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Any
 
@@ -46,7 +45,7 @@ class TaskLost:
 
 
 class ExecutorError(RuntimeError):
-    """The engine cannot go on (unreachable scheduler, no workers, a broken pool); the message says
+    """The engine cannot go on (unreachable scheduler, no workers); the message says
     what to do. Runs finished before it are kept in the results folder."""
 
 
@@ -127,12 +126,9 @@ class ProcessExecutor:
                 done, _ = wait(pending, return_when=FIRST_COMPLETED)
                 for future in done:
                     item = pending.pop(future)
-                    try:
-                        result = future.result()
-                    except BrokenProcessPool as exc:  # a worker process died: the pool is unusable
-                        raise ExecutorError(f"a local worker process died ({exc}); finished runs are kept: "
-                                            "rerun with --resume") from None
-                    yield item, result
+                    # a dead worker process raises BrokenProcessPool here: the pool is unusable and
+                    # the sweep (fishsim.experiments.sweep.run_sweep) reports it with its folder
+                    yield item, future.result()
                 fill()
             finished = True
         finally:

@@ -1,4 +1,4 @@
-"""Figures of equal-speed / equal-thrust sweeps (a ``[target]`` scenario), matplotlib Agg.
+"""Figures of equal-speed / equal-thrust sweeps (a ``[target]`` scenario), written atomically.
 
 * ``equal_speed_cost_and_power.png``: cost of transport and mean drive power at the target
   against internal force, one line per drive frequency, each frequency's linear modal match
@@ -13,8 +13,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
+from fishsim.plots.canvas import new_figure, save_png
 
 __all__ = ["write_equal_speed_figures"]
 
@@ -31,8 +30,7 @@ def write_equal_speed_figures(rows: list[dict[str, Any]], out_dir: str | Path, s
     freqs, forces, cot = grid(rows, "cost_of_transport_j_kg_m")
     _, _, power = grid(rows, "mean_drive_power_w")
     analysis = ModalAnalysis(spec, head, drive, fluid)
-    fig = Figure(figsize=(7.2, 7.0))
-    FigureCanvasAgg(fig)
+    fig = new_figure((7.2, 7.0))
     ax_c, ax_p = fig.subplots(2, 1, sharex=True)
     colours = [f"C{i % 10}" for i in range(freqs.size)]
     for i, f in enumerate(freqs):
@@ -54,13 +52,12 @@ def write_equal_speed_figures(rows: list[dict[str, Any]], out_dir: str | Path, s
         ax.grid(alpha=0.3)
     fig.tight_layout()
     paths = [out / "equal_speed_cost_and_power.png"]
-    fig.savefig(paths[0], dpi=110)
+    save_png(fig, paths[0], dpi=110)
     try:
         gain = tuning_gain(rows)
     except ValueError:
         return paths
-    fig = Figure(figsize=(7.2, 6.0))
-    FigureCanvasAgg(fig)
+    fig = new_figure((7.2, 6.0))
     ax, ax_g = fig.subplots(2, 1, sharex=True, gridspec_kw={"height_ratios": [3, 2]})
     ax.plot(gain.frequencies_hz, gain.tuned_cot, "o-", label="tuned: best force at each frequency")
     for f, c, force in zip(gain.frequencies_hz, gain.tuned_cot, gain.tuned_force_n):
@@ -77,5 +74,5 @@ def write_equal_speed_figures(rows: list[dict[str, Any]], out_dir: str | Path, s
         a.grid(alpha=0.3)
     fig.tight_layout()
     paths.append(out / "tuning_gain.png")
-    fig.savefig(paths[1], dpi=110)
+    save_png(fig, paths[1], dpi=110)
     return paths

@@ -1,4 +1,4 @@
-"""Tethered response against the damped-mode prediction (matplotlib Agg).
+"""Tethered response against the damped-mode prediction (written atomically, :mod:`fishsim.plots.canvas`).
 
 ``damped_response.png``: for each internal force, module 1's amplitude per drive angle and the
 trailing edge's peak-to-peak excursion against drive frequency, measured (markers, the sweep's
@@ -12,8 +12,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
+from fishsim.plots.canvas import new_figure, save_png
 
 __all__ = ["write_damped_response_figure"]
 
@@ -30,8 +29,7 @@ def write_damped_response_figure(rows: list[dict[str, Any]], out_dir: str | Path
     _, _, tail = grid(rows, "tail_amplitude_m")
     an = DampedModalAnalysis(spec, "clamped", flow_speed_m_s, fluid)
     dense = np.linspace(freqs.min(), freqs.max(), 80)
-    fig = Figure(figsize=(7.2, 7.0))
-    FigureCanvasAgg(fig)
+    fig = new_figure((7.2, 7.0))
     ax_m, ax_t = fig.subplots(2, 1, sharex=True)
     for j, force in enumerate(forces):
         c = f"C{j % 10}"
@@ -52,5 +50,5 @@ def write_damped_response_figure(rows: list[dict[str, Any]], out_dir: str | Path
         ax.grid(alpha=0.3)
     fig.tight_layout()
     path = out / "damped_response.png"
-    fig.savefig(path, dpi=110)
+    save_png(fig, path, dpi=110)
     return path
