@@ -12,7 +12,7 @@ import numpy as np
 from fishsim.cli import app
 
 
-@app.command("damped-modes")
+@app.command("damped-modes", short_help="Damped modes about a mean flow and the predicted response peak.")
 @click.option("--head", type=click.Choice(["clamped", "free"]), default="clamped", show_default=True,
               help="Tethered in a stream, or swimming at the mean speed.")
 @click.option("--flow-speed", type=click.FloatRange(min=0.0), default=0.3, show_default=True,

@@ -25,7 +25,7 @@ def _load(folder: Path):
     return scenario, read_table(table)
 
 
-@app.command("trends")
+@app.command("trends", short_help="Published trends against ours, from sweep folders.")
 @click.option("--ridge-sweep", type=_DIR, default=None,
               help="Fixed-amplitude free-swimming sweep (e.g. resonance_sweep): K_opt ∝ f^n and St at the ridge.")
 @click.option("--speed-sweep", type=_DIR, default=None,
