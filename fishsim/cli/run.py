@@ -19,8 +19,14 @@ from fishsim.scenario import ModuleScenario, ScenarioError, load_scenario
 @click.argument("scenario_file", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Results folder (default results/<scenario name>).")
-@click.option("--workers", type=click.IntRange(min=1), default=2, show_default=True,
-              help="Local worker processes.")
+@click.option("--workers", type=click.IntRange(min=1), default=None,
+              help="Worker processes of the local pool or the embedded Dask cluster (default: one per core).")
+@click.option("--executor", "executor_name", type=click.Choice(["local", "dask"]), default="local", show_default=True,
+              help="Where the runs go: a local process pool, or Dask (an embedded LocalCluster, or --scheduler).")
+@click.option("--scheduler", default=None, metavar="ADDRESS",
+              help="With --executor dask: a running scheduler, e.g. tcp://HOST:8786 (default: start a LocalCluster).")
+@click.option("--batch-size", type=click.IntRange(min=1), default=None,
+              help="Grid points per worker task (default: chosen from the sweep size and the worker count).")
 @click.option("--resume", is_flag=True, help="Continue an interrupted sweep in --out, skipping finished runs.")
 @click.option("--overwrite", is_flag=True, help="Run the sweep again from the start in a folder that holds results.")
 @click.option("--yes", is_flag=True, help="Run even when the estimated work or memory is over the limits "
@@ -29,7 +35,8 @@ from fishsim.scenario import ModuleScenario, ScenarioError, load_scenario
               help="Rerun recording of the fastest run (default <out>/best_run.rrd; the slowest run of a "
                    "sweep goes beside it as worst_run.rrd).")
 @click.option("--no-rrd", is_flag=True, help="Write no Rerun recording.")
-def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume: bool, overwrite: bool, yes: bool,
+def run_command(scenario_file: Path, out_dir: Path | None, workers: int | None, executor_name: str,
+                scheduler: str | None, batch_size: int | None, resume: bool, overwrite: bool, yes: bool,
                 rrd_path: Path | None, no_rrd: bool) -> None:
     """Run SCENARIO_FILE: metrics table (CSV, Parquet), resolved scenario, figures and .rrd.
 
@@ -41,10 +48,15 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
     """
     from fishsim.cli.kernels import compile_kernel_once
     from fishsim.experiments.budget import estimate_work
-    from fishsim.experiments.sweep import ProcessExecutor, SerialExecutor, plan_runs, run_sweep
+    from fishsim.experiments.executors import ExecutorError, make_executor
+    from fishsim.experiments.sweep import plan_runs, run_sweep
     from fishsim.plots import write_efficiency_figures, write_sweep_figures, write_thrust_figure
     from fishsim.viz import check_output_path
 
+    try:
+        executor = make_executor(executor_name, workers=workers, scheduler=scheduler)
+    except ImportError as exc:
+        raise click.UsageError(str(exc)) from None
     scenario = load_scenario(scenario_file)
     out = out_dir if out_dir is not None else Path("results") / scenario.name
     if isinstance(scenario, ModuleScenario):
@@ -67,7 +79,6 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
     from tqdm import tqdm
 
     compile_kernel_once()
-    executor = SerialExecutor() if workers == 1 else ProcessExecutor(workers)
     bar = None
     try:
         def progress(done: int, total: int) -> None:
@@ -78,7 +89,10 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
             bar.refresh()
 
         result = run_sweep(scenario, out, executor=executor, resume=resume, overwrite=overwrite, progress=progress,
-                           notify=lambda line: click.echo(f"fishsim: warning: {line}", err=True))
+                           notify=lambda line: click.echo(f"fishsim: warning: {line}", err=True),
+                           runs_per_task=batch_size)
+    except ExecutorError as exc:
+        raise click.ClickException(str(exc)) from None
     finally:
         if bar is not None:
             bar.close()
@@ -86,14 +100,17 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
     head = scenario.fish.head
     drive = "held" if scenario.drive.kind == "angle" else "free"
     ridge = None
-    if scenario.compare is None and head == "free" and len(scenario.frequencies_hz) >= 2 \
+    if scenario.compare is None and scenario.target is None and head == "free" and len(scenario.frequencies_hz) >= 2 \
             and len(scenario.forces_n) >= 3:
         ridge = _ridge(scenario, result.rows, out, drive)
     if scenario.compare is not None:
         figures = _matched_vs_fixed(scenario, result.rows, out)
+    elif scenario.target is not None:
+        figures = _equal_target(scenario, result.rows, out, drive)
     elif scenario.outputs.figures:
         if head == "clamped":
             figures = [write_thrust_figure(result.rows, out)]
+            figures += _damped_response(scenario, result.rows, out)
         else:
             figures = write_sweep_figures(result.rows, out, scenario.fish.spec(), scenario.fluid.spec(), head, drive,
                                           ridge=ridge)
@@ -108,6 +125,46 @@ def run_command(scenario_file: Path, out_dir: Path | None, workers: int, resume:
     for p in figures:
         click.echo(f"figure: {p}")
     _record_extremes(scenario, result.rows, recordings)
+
+
+def _damped_response(scenario, rows, out: Path) -> list[Path]:
+    """damped_response.png for a tethered angle-driven sweep in a stream along the body (-x)."""
+    from fishsim.plots.damped import write_damped_response_figure
+
+    cx, cy = scenario.fluid.current_m_s
+    if scenario.drive.kind != "angle" or cy != 0.0 or cx > 0.0 or len(scenario.frequencies_hz) < 2 \
+            or not any(r["status"] == "ok" for r in rows):
+        return []
+    return [write_damped_response_figure(rows, out, scenario.fish.spec(), scenario.fluid.spec(), -cx,
+                                         scenario.drive.amplitude)]
+
+
+def _equal_target(scenario, rows, out: Path, drive: str) -> list[Path]:
+    """Equal-speed (or equal-thrust) sweep: the tuned-vs-fixed gain (tuning_gain.json) and figures."""
+    import json
+
+    from fishsim.atomic import write_text
+    from fishsim.experiments.trends import tuning_gain
+    from fishsim.plots.equal_speed import write_equal_speed_figures
+
+    tgt = scenario.target
+    label = f"speed {tgt.speed_m_s:g} m/s" if tgt.speed_m_s is not None else f"thrust {tgt.thrust_n:g} N"
+    try:
+        gain = tuning_gain(rows)
+    except ValueError as exc:
+        click.echo(f"no tuned-vs-fixed gain: {exc}")
+    else:
+        summary = {"target": label, "frequencies_hz": gain.frequencies_hz.tolist(),
+                   "tuned_force_n": gain.tuned_force_n.tolist(), "tuned_cost_of_transport_j_kg_m": gain.tuned_cot.tolist(),
+                   "fixed_force_n": gain.fixed_force_n, "fixed_cost_of_transport_j_kg_m": gain.fixed_cot.tolist(),
+                   "gain": gain.gain.tolist(), "max_gain": gain.max_gain, "mean_gain": gain.mean_gain}
+        write_text(out / "tuning_gain.json", json.dumps(summary, indent=2) + "\n")
+        click.echo(f"at equal {label}: tuned vs best fixed force ({gain.fixed_force_n:g} N): CoT gain "
+                   f"{gain.mean_gain:.3f} mean, {gain.max_gain:.3f} max over {gain.frequencies_hz.size} frequencies")
+    if not scenario.outputs.figures:
+        return []
+    return write_equal_speed_figures(rows, out, scenario.fish.spec(), scenario.fluid.spec(), scenario.fish.head,
+                                     drive, label)
 
 
 def _truthy(value) -> bool:

@@ -21,7 +21,6 @@ import dataclasses
 import math
 import warnings
 from collections.abc import Callable, Iterable, Iterator
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +29,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from fishsim.atomic import atomic_open, atomic_path, naming
+from fishsim.experiments.executors import ProcessExecutor, SerialExecutor, TaskLost
 from fishsim.experiments.metrics import MetricsError, compute_metrics, metrics_status
 from fishsim.experiments.runstore import (folder_lock, load_finished_runs, prepare_folder, rebuild_partial_csv,
                                           write_run_file)
@@ -156,7 +156,10 @@ def simulate_points(scenario: Scenario, points: list[RunPoint]) -> list[Any]:
 
 
 def run_points(scenario: Scenario, points: list[RunPoint]) -> list[list[dict[str, Any]]]:
-    """:func:`run_point` for several points, simulated as one batch (:func:`simulate_points`)."""
+    """:func:`run_point` for several points, simulated as one batch (:func:`simulate_points`).
+    With a ``[target]`` section each point is its own root find (:mod:`fishsim.experiments.target`)."""
+    if scenario.target is not None:
+        return [_target_rows(scenario, point) for point in points]
     return [_rows(scenario, point, tr) for point, tr in zip(points, simulate_points(scenario, points))]
 
 
@@ -167,6 +170,8 @@ def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
     grid value the fish or its drive refuses, a numerical overflow) gives one row with
     ``status`` = "failed: <reason>" and NaN metrics, so a sweep goes on.
     """
+    if scenario.target is not None:
+        return _target_rows(scenario, point)
     try:
         tr = simulate_point(scenario, point)
     except _run_errors() as exc:
@@ -174,12 +179,24 @@ def run_point(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
     return _rows(scenario, point, tr)
 
 
+def _target_rows(scenario: Scenario, point: RunPoint) -> list[dict[str, Any]]:
+    from fishsim.experiments.target import target_row
+
+    return [target_row(scenario, point, _base(scenario, point))]
+
+
+def _base(scenario: Scenario, point: RunPoint) -> dict[str, Any]:
+    """The grid columns of a run's rows."""
+    return {"run": point.index, "frequency_hz": point.frequency_hz if point.frequency_hz is not None else math.nan,
+            "force_n": point.force_n if point.force_n is not None else math.nan,
+            "amplitude_rad": scenario.drive.amplitude if scenario.drive.kind == "angle" else math.nan}
+
+
 def _rows(scenario: Scenario, point: RunPoint, tr: Any) -> list[dict[str, Any]]:
     """The metric rows of one finished run (or its one failed row when ``tr`` is the run's error)."""
     spec = scenario.fish.spec()
     fluid = scenario.fluid.spec()
-    base = {"run": point.index, "frequency_hz": point.frequency_hz if point.frequency_hz is not None else math.nan,
-            "force_n": point.force_n if point.force_n is not None else math.nan}
+    base = _base(scenario, point)
     try:
         if isinstance(tr, Exception):
             raise tr
@@ -219,29 +236,6 @@ class Executor(Protocol):
 
     def map_unordered(self, function: Callable[[Any], Any], items: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
         ...
-
-
-class SerialExecutor:
-    """Runs the items one after another in this process (debugging, tests)."""
-
-    def map_unordered(self, function, items):
-        for item in items:
-            yield item, function(item)
-
-
-class ProcessExecutor:
-    """A ``concurrent.futures.ProcessPoolExecutor`` of ``workers`` local processes."""
-
-    def __init__(self, workers: int = 2) -> None:
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
-        self.workers = workers
-
-    def map_unordered(self, function, items):
-        with ProcessPoolExecutor(max_workers=self.workers) as pool:
-            futures = {pool.submit(function, item): item for item in items}
-            for future in as_completed(futures):
-                yield futures[future], future.result()
 
 
 class _Job:
@@ -286,7 +280,8 @@ def _row_columns(n_modules: int) -> list[str]:
     """Every column a run row can have, in table order."""
     from fishsim.experiments.metrics import SwimMetrics
 
-    cols = ["run", "frequency_hz", "force_n", "segment", "segment_start_s", "status", "mean_force_command_n"]
+    cols = ["run", "frequency_hz", "force_n", "segment", "segment_start_s", "status", "mean_force_command_n",
+            "amplitude_rad", "target_runs"]
     for f in dataclasses.fields(SwimMetrics):
         if f.name in ("phase_lag_rad", "module_amplitude_rad"):
             cols += [f"{f.name}_{j}" for j in range(1, n_modules + 1)]
@@ -310,20 +305,23 @@ def read_table(path: str | Path) -> list[dict[str, str]]:
 
 def run_sweep(scenario: Scenario, out_dir: str | Path, *, executor: Executor | None = None,
               resume: bool = False, overwrite: bool = False, progress: Callable[[int, int], None] | None = None,
-              notify: Callable[[str], None] | None = None) -> SweepResult:
+              notify: Callable[[str], None] | None = None, runs_per_task: int | None = None) -> SweepResult:
     """Run every point of ``scenario``, writing into ``out_dir`` as each run finishes.
 
     The folder is locked for the sweep (:func:`fishsim.experiments.runstore.folder_lock`); every
     file is written atomically. A point that fails becomes a failed row and the sweep goes on.
 
     Args:
-        executor: where the runs go (default ``ProcessExecutor(2)``).
+        executor: where the runs go (default ``ProcessExecutor()``, one process per core;
+            :mod:`fishsim.experiments.executors`).
         resume: skip the runs whose ``runs/run_NNNNN.json`` exists and is valid (an invalid one
             is moved to ``runs/corrupt/``, reported through ``notify`` and run again); the
             folder's resolved scenario must equal this one.
         overwrite: start again in a folder that holds results (its run files are removed).
         progress: called as progress(done, total) after each finished run (done counts skips).
         notify: called with one line for each run file moved aside (default ``warnings.warn``).
+        runs_per_task: grid points per worker task (default :func:`batch_size` from the sweep
+            size and the executor's ``workers``).
 
     Raises:
         ScenarioError: the folder holds results of another scenario (or, without ``resume`` or
@@ -348,12 +346,15 @@ def run_sweep(scenario: Scenario, out_dir: str | Path, *, executor: Executor | N
         total, count = len(points), len(points) - len(todo)
         if progress is not None:
             progress(count, total)
-        executor = executor if executor is not None else ProcessExecutor(2)
+        executor = executor if executor is not None else ProcessExecutor()
         with partial.open("a", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=columns, restval="")
-            size = batch_size(len(todo), getattr(executor, "workers", 1))
+            size = runs_per_task if runs_per_task is not None else batch_size(len(todo), getattr(executor, "workers", 1))
             try:
-                for _, finished in executor.map_unordered(_Job(scenario), _batches(todo, size)):
+                for batch, finished in executor.map_unordered(_Job(scenario), _batches(todo, size)):
+                    if isinstance(finished, TaskLost):  # the engine gave the task up (its worker died): failed rows
+                        finished = [(point, [{**_base(scenario, point), "segment": 0, "segment_start_s": 0.0,
+                                              "status": f"failed: {finished.reason}"}]) for point in batch]
                     for point, rows in finished:
                         write_run_file(runs_dir, point, rows)
                         done[point.index] = rows

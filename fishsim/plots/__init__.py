@@ -2,8 +2,10 @@
 
 :mod:`~fishsim.plots.module`: the paper's theory curves for one module (figs. 6-9);
 :mod:`~fishsim.plots.sweep`: the figures of a sweep (heat maps over drive frequency and
-internal force, resonance curves, tethered thrust, matched vs fixed). Every figure is written
-atomically (:mod:`fishsim.atomic`).
+internal force, resonance curves, tethered thrust, matched vs fixed);
+:mod:`~fishsim.plots.equal_speed`: equal-speed sweeps (cost and power against force, tuning
+gain); :mod:`~fishsim.plots.damped`: a tethered response against the damped-mode
+prediction. Every figure is written atomically (:mod:`fishsim.atomic`).
 """
 
 from fishsim.plots.module import OTHER_RADIUS, Curve, module_curves, write_module_figures
