@@ -250,3 +250,13 @@ def test_bad_input_is_refused(free_fish) -> None:
         BatchSimulator(free_fish, drives=[None, None], forces=[50.0, 500.0])
     with pytest.raises(ValueError, match="dt must be"):
         BatchSimulator(free_fish, drives=[None], dt=0.0)
+
+
+def test_a_ramp_longer_than_the_run_is_refused(free_fish) -> None:
+    """The drive would never reach its amplitude: refused by Simulator.run and BatchSimulator.run."""
+    drive = AngleDrive(0.3, 1.9, ramp_time=2.0)
+    with pytest.raises(ValueError, match="ramp_time = 2 s is longer than the run"):
+        Simulator(free_fish, fluid=FluidSpec(), drive=drive, dt=2e-3).run(1.0)
+    with pytest.raises(ValueError, match="fish 1: the drive's ramp_time = 2 s"):
+        BatchSimulator(free_fish, fluid=FluidSpec(), drives=[AngleDrive(0.3, 1.9), drive], dt=2e-3).run(1.0)
+    Simulator(free_fish, fluid=FluidSpec(), drive=drive, dt=2e-3).run(2.0, record_every=100)  # equal: fine

@@ -652,8 +652,12 @@ class BatchSimulator:
             raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
         if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
             raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
-        self.reset(x0=x0, q0=q0, v0=v0)
         n_steps = max(int(round(duration / self.dt)), 1)
+        from fishsim.sim.simulator import check_ramp
+
+        for k, drive in enumerate(self._drives):
+            check_ramp(drive, n_steps * self.dt, f"fish {k}: the drive")
+        self.reset(x0=x0, q0=q0, v0=v0)
         capacity = -(-n_steps // record_every) + 1
         records = np.zeros((self.n_fish, capacity, self._rec_width))
         self._run_blocks(n_steps, int(record_every), records, progress, None)

@@ -26,7 +26,16 @@ from fishsim.sim.integrators import INTEGRATORS, IntegratorName
 from fishsim.sim.timestep import check_dynamics_time_step
 from fishsim.sim.trajectory import Trajectory, TrajectoryRecorder
 
-__all__ = ["Simulator", "ProgressCallback"]
+__all__ = ["Simulator", "ProgressCallback", "check_ramp"]
+
+
+def check_ramp(drive: Drive | None, t_end: float, what: str = "the drive") -> None:
+    """Refuse a start-up ramp longer than the run (s): the drive would never reach its amplitude
+    and every metric of the run would describe the start-up, not the swimming."""
+    ramp = getattr(drive, "ramp_time", 0.0)
+    if ramp > t_end:
+        raise ValueError(f"{what}'s ramp_time = {ramp:g} s is longer than the run ({t_end:g} s): the drive would "
+                         "never reach its amplitude; shorten the ramp or run longer")
 
 ProgressCallback = Callable[[float, float], None]
 """progress(t, t_end), called after every record (s)."""
@@ -220,6 +229,7 @@ class Simulator:
             raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
         if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
             raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
+        check_ramp(getattr(self.dynamics, "drive", None), max(int(round(duration / self.dt)), 1) * self.dt)
         batch = self._compiled_batch()
         if batch is not None:
             return self._run_compiled(batch, duration, x0, q0, v0, int(record_every), progress, stream_to, chunk_size)
