@@ -24,7 +24,6 @@ Units SI (s, N, rad). Shapes: K fish, N modules, n_state = nq + nv + 2N.
 from __future__ import annotations
 
 import math
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -728,7 +727,3 @@ class BatchSimulator:
         err = self._refusal(1 + 2 * culprit + leg, t, value, k)
         return FishStatus(False, "actuator_range", t, err, culprit + 1, leg + 1, value)
 
-
-def default_threads() -> int:
-    """Cores numba may use here (``NUMBA_NUM_THREADS`` or the CPU count)."""
-    return int(os.environ.get("NUMBA_NUM_THREADS", os.cpu_count() or 1))

@@ -20,7 +20,6 @@ between compiled functions for free):
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 from numba import njit
