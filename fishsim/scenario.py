@@ -42,17 +42,13 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, ValidationInfo, field_validator, model_validator
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover - Python 3.10 uses the backport
-    import tomli as tomllib
+import tomllib
 
 __all__ = ["ScenarioError", "Scenario", "ModuleScenario", "load_scenario", "parse_scenario", "Grid"]
 

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import re
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,10 +13,7 @@ import pytest
 
 from fishsim.cli import app, main
 
-if sys.version_info >= (3, 11):
-    import tomllib
-else:  # pragma: no cover
-    import tomli as tomllib
+import tomllib
 
 SCENARIOS = Path(__file__).resolve().parent.parent / "scenarios"
 README = Path(__file__).resolve().parent.parent / "README.md"
