@@ -45,6 +45,7 @@ from fishsim.schedule import (
 from fishsim.schedule.base import ScheduleError
 from fishsim.sim.dynamics import ConstantCommand, FishDynamics
 from fishsim.sim.errors import SimulationError
+from fishsim.sim.simulator import check_ramp, check_record_every, check_seconds
 from fishsim.sim.timestep import check_time_step
 from fishsim.sim.trajectory import SERIES, Trajectory
 
@@ -284,8 +285,7 @@ class BatchSimulator:
               preload: str, threads: int | None) -> None:
         if getattr(template, "_kernel", None) is None:
             raise ValueError("BatchSimulator needs the compiled kernel (numba); it is not available here")
-        if isinstance(dt, bool) or not isinstance(dt, (int, float, np.floating)) or not (math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
+        dt = check_seconds("dt", dt)
         act_mod, batch_mod, drive_mod, integ, _ = _compiled()
         self._act_mod, self._batch, self._drive_mod, self._integ = act_mod, batch_mod, drive_mod, integ
         self.dt = float(dt)
@@ -646,14 +646,9 @@ class BatchSimulator:
         Returns:
             :class:`BatchTrajectory`.
         """
-        if isinstance(duration, bool) or not isinstance(duration, (int, float, np.floating)) \
-                or not (math.isfinite(duration) and duration > 0):
-            raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
-        if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
-            raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
+        duration = check_seconds("duration", duration)
+        record_every = check_record_every(record_every)
         n_steps = max(int(round(duration / self.dt)), 1)
-        from fishsim.sim.simulator import check_ramp
-
         for k, drive in enumerate(self._drives):
             check_ramp(drive, n_steps * self.dt, f"fish {k}: the drive")
         self.reset(x0=x0, q0=q0, v0=v0)

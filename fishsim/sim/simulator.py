@@ -26,7 +26,22 @@ from fishsim.sim.integrators import INTEGRATORS, IntegratorName
 from fishsim.sim.timestep import check_dynamics_time_step
 from fishsim.sim.trajectory import Trajectory, TrajectoryRecorder
 
-__all__ = ["Simulator", "ProgressCallback", "check_ramp"]
+__all__ = ["Simulator", "ProgressCallback", "check_ramp", "check_seconds", "check_record_every"]
+
+
+def check_seconds(name: str, value: object) -> float:
+    """``value`` as a finite time > 0 s (booleans refused), else a ValueError naming ``name``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)) \
+            or not (math.isfinite(value) and value > 0):
+        raise ValueError(f"{name} must be a finite number > 0 s, got {value!r}")
+    return float(value)
+
+
+def check_record_every(value: object) -> int:
+    """``value`` as a record stride (an integer >= 1, booleans refused), else a ValueError."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"record_every must be an integer >= 1, got {value!r}")
+    return int(value)
 
 
 def check_ramp(drive: Drive | None, t_end: float, what: str = "the drive") -> None:
@@ -65,9 +80,7 @@ class Simulator:
                 raise ValueError("give a fish (FishSpec or FishModel) or a ready dynamics=")
             dynamics = FishDynamics(fish, fluid=fluid, drive=drive, forces=forces, actuators=actuators)
         self.dynamics = dynamics
-        if isinstance(dt, bool) or not (isinstance(dt, (int, float)) and math.isfinite(dt) and dt > 0):
-            raise ValueError(f"dt must be a finite number > 0 s, got {dt!r}")
-        self.dt = float(dt)
+        self.dt = check_seconds("dt", dt)
         if integrator not in INTEGRATORS:
             raise ValueError(f"integrator must be one of {sorted(INTEGRATORS)}, got {integrator!r}")
         self.integrator = integrator
@@ -225,10 +238,8 @@ class Simulator:
         records; ``progress`` is then called for each record after every block of steps). Otherwise, and for a
         command object that loop cannot evaluate, :meth:`run_python` runs it.
         """
-        if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-            raise ValueError(f"duration must be a finite number > 0 s, got {duration!r}")
-        if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
-            raise ValueError(f"record_every must be an integer >= 1, got {record_every!r}")
+        check_seconds("duration", duration)
+        check_record_every(record_every)
         check_ramp(getattr(self.dynamics, "drive", None), max(int(round(duration / self.dt)), 1) * self.dt)
         batch = self._compiled_batch()
         if batch is not None:
@@ -297,6 +308,9 @@ class Simulator:
         """:meth:`run` by the Python step loop around ``dynamics.derivative`` (the reference
         loop: the numpy backend, semi-implicit Euler and schedules the compiled loop cannot
         evaluate go this way; arguments as :meth:`run`)."""
+        check_seconds("duration", duration)  # public too: the same checks as run
+        check_record_every(record_every)
+        check_ramp(getattr(self.dynamics, "drive", None), max(int(round(duration / self.dt)), 1) * self.dt)
         dyn = self.dynamics
         if x0 is None:
             x = dyn.initial_state(q0, v0)
