@@ -3,6 +3,7 @@
     python benchmarks/bench_cold_start.py                 # ~1.5-3 min on 2 cores
     python benchmarks/bench_cold_start.py --kernels       # also each kernel's compile alone
     python benchmarks/bench_cold_start.py --source DIR    # another checkout's fishsim (A/B)
+    python benchmarks/bench_cold_start.py --engine numba  # the numba engine instead of the C one
 
 Every phase runs in its own subprocess with an empty kernel cache (``FISHSIM_CACHE_DIR`` and
 ``NUMBA_CACHE_DIR`` set to a new temporary folder, so nothing compiled before is found), and
@@ -55,8 +56,9 @@ def _timed(args: list[str], env: dict[str, str], cwd: Path) -> tuple[float, floa
     return wall, cpu, done
 
 
-def _env(cache: Path, source: Path | None) -> dict[str, str]:
-    env = dict(os.environ, FISHSIM_CACHE_DIR=str(cache / "fishsim"), NUMBA_CACHE_DIR=str(cache / "numba"))
+def _env(cache: Path, source: Path | None, engine: str) -> dict[str, str]:
+    env = dict(os.environ, FISHSIM_CACHE_DIR=str(cache / "fishsim"), NUMBA_CACHE_DIR=str(cache / "numba"),
+               FISHSIM_ENGINE=engine)
     if source is not None:
         env["PYTHONPATH"] = str(source) + os.pathsep + env.get("PYTHONPATH", "")
     return env
@@ -69,6 +71,8 @@ def main() -> None:
     parser.add_argument("--kernels", action="store_true", help="also compile each kernel alone (~1 min more each)")
     parser.add_argument("--source", type=Path, default=None,
                         help="run another checkout's fishsim (put first on PYTHONPATH), e.g. for a before/after")
+    parser.add_argument("--engine", choices=("auto", "native", "numba"), default="auto",
+                        help="the batch engine (FISHSIM_ENGINE; auto: the C engine where a C compiler is found)")
     parser.add_argument("--json", type=Path, default=None, help="write every figure to this file")
     args = parser.parse_args()
     scenario = args.scenario.resolve()
@@ -80,11 +84,12 @@ def main() -> None:
     cwd = source or ROOT
     load0 = os.getloadavg()
     print(f"machine: {os.cpu_count()} cores, load average {load0[0]:.2f} (1 min) at the start; python "
-          f"{sys.version.split()[0]}; fishsim from {cwd}")
-    figures: dict[str, object] = {"cores": os.cpu_count(), "load_start": load0[0], "target_s": TARGET_S}
+          f"{sys.version.split()[0]}; fishsim from {cwd}; FISHSIM_ENGINE={args.engine}")
+    figures: dict[str, object] = {"cores": os.cpu_count(), "load_start": load0[0], "target_s": TARGET_S,
+                                  "engine": args.engine}
     work = Path(tempfile.mkdtemp(prefix="fishsim-cold-"))
     try:
-        env = _env(work / "cache", source)
+        env = _env(work / "cache", source, args.engine)
         wall, cpu, _ = _timed([sys.executable, "-c", "import fishsim.cli"], env, cwd)
         figures["import"] = {"wall_s": wall, "cpu_s": cpu}
         command = [sys.executable, "-c", CLI, "run", str(scenario), "--out", str(work / "out"), "--overwrite"]
@@ -101,7 +106,7 @@ def main() -> None:
             for name in names:
                 code = ("import json; from fishsim.sim.warmup import compile_kernels; "
                         f"print(json.dumps(compile_kernels([{name!r}])))")
-                wall, cpu, done = _timed([sys.executable, "-c", code], _env(work / f"cache-{name}", source), cwd)
+                wall, cpu, done = _timed([sys.executable, "-c", code], _env(work / f"cache-{name}", source, args.engine), cwd)
                 figures["kernels"][name] = {"wall_s": wall, "cpu_s": cpu,
                                             "compile_s": json.loads(done.stdout.strip().splitlines()[-1])[name]}
     finally:

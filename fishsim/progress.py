@@ -41,8 +41,8 @@ def episode_ticker(bar) -> Callable[..., None]:
 
 def compile_kernels_announced(say: Callable[[str], None] | None = None,
                               kernels: Sequence[str] = ("batch",)) -> float | None:
-    """Compile the named kernels (:data:`fishsim.sim.warmup.KERNELS`) now if numba's cache does
-    not hold them, saying so: the batch loop for runs, sweeps and vector envs,
+    """Compile the named kernels (:data:`fishsim.sim.warmup.KERNELS`) now if the cache does not
+    hold them (the C engine's library or numba's machine code), saying so: the batch loop for runs, sweeps and vector envs,
     :data:`fishsim.sim.warmup.ENV_KERNELS` for commands that step single envs.
 
     ``say`` gets one line before and one after (default: print to stderr); nothing is said and
@@ -60,8 +60,7 @@ def compile_kernels_announced(say: Callable[[str], None] | None = None,
     if say is None:
         def say(line: str) -> None:
             print(line, file=sys.stderr, flush=True)
-    say("compiling the simulation kernel (numba; once per machine and fishsim version, 30-60 s on 2 "
-        "cores; later runs load it from the cache)...")
+    say(warmup.compile_message(kernels))
     started = time.perf_counter()
     warmup.compile_kernels(kernels)  # not announced again by the library's logger (compile_kernels is quiet)
     seconds = time.perf_counter() - started

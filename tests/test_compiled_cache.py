@@ -85,8 +85,8 @@ def test_ensure_compiled_says_a_compile_once(monkeypatch, caplog) -> None:
 
     compiled: list[list[str]] = []
     monkeypatch.setattr(warmup, "_READY", set())
-    monkeypatch.setattr(warmup, "kernels_cached", lambda kernels: False)
-    monkeypatch.setattr(warmup, "compile_kernels", lambda kernels: compiled.append(list(kernels)) or {"batch": 1.25})
+    monkeypatch.setattr(warmup, "kernels_cached", lambda kernels, engine=None: False)
+    monkeypatch.setattr(warmup, "compile_kernels", lambda kernels, engine=None: compiled.append(list(kernels)) or {"batch": 1.25})
     with caplog.at_level(logging.WARNING, logger="fishsim.compile"):
         warmup.ensure_compiled("batch")
         warmup.ensure_compiled("batch")
@@ -96,7 +96,7 @@ def test_ensure_compiled_says_a_compile_once(monkeypatch, caplog) -> None:
     assert messages[1] == "compiled in 1.2 s"
     caplog.clear()
     monkeypatch.setattr(warmup, "_READY", set())
-    monkeypatch.setattr(warmup, "kernels_cached", lambda kernels: True)
+    monkeypatch.setattr(warmup, "kernels_cached", lambda kernels, engine=None: True)
     with caplog.at_level(logging.WARNING, logger="fishsim.compile"):
         warmup.ensure_compiled("batch")
     assert not [r for r in caplog.records if r.name == "fishsim.compile"]

@@ -8,6 +8,8 @@
   from the fish's fastest mode and the integrator's accuracy region.
 * :mod:`fishsim.sim.batch`: :class:`BatchSimulator`, K fish of one topology per compiled call
   (whole runs, or n steps at a time for envs); ``Simulator.run`` is a batch of one.
+* :mod:`fishsim.sim.native`: the batch loop in C (built on first use in about a second), bit for
+  bit the numba loop of :mod:`fishsim.sim.compiled`; the default where a C compiler is found.
 * :mod:`fishsim.sim.trajectory`: :class:`Trajectory` and streaming to disk.
 """
 

@@ -107,6 +107,31 @@ def _compiled():
     return actuators, batch, drive, integrator, schedule
 
 
+class _NumbaLoop:
+    """The numba engine's entry points under the names of :mod:`fishsim.sim.native`'s."""
+
+    def __init__(self, batch_mod: Any, integ: Any) -> None:
+        self.advance_batch_serial = batch_mod.advance_batch_serial
+        self.initial_state = batch_mod.initial_state
+        self.check_state = batch_mod.check_state
+        self.apply_start = integ.apply_start
+        self._parallel = batch_mod.advance_batch
+
+    def advance_batch(self, *args: Any, threads: int | None = None) -> None:
+        """The parallel loop (prange) on ``threads`` numba threads (None: numba's default)."""
+        if threads is None:
+            self._parallel(*args)
+            return
+        import numba
+
+        previous = numba.get_num_threads()
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+        try:
+            self._parallel(*args)
+        finally:
+            numba.set_num_threads(previous)
+
+
 @dataclass(frozen=True)
 class FishStatus:
     """How one fish of a batch stands.
@@ -280,10 +305,12 @@ class BatchSimulator:
         actuators: a ``fishsim.schedule.ActuatorBank`` shared by all fish (actual forces lag
             the command, as ODE states), or None for ideal drivers.
         preload: :data:`PreloadPolicy`.
-        threads: numba threads for the batch (None: numba's default, all cores). Results do
-            not depend on it.
+        threads: threads for the batch (None: all cores). Results do not depend on it.
         allow_large_dt: run even with a dt the time-step guard refuses
             (:func:`fishsim.sim.timestep.check_time_step`; results untrustworthy).
+        engine: "native" (the C engine, :mod:`fishsim.sim.native`), "numba"
+            (:mod:`fishsim.sim.compiled`) or None: ``$FISHSIM_ENGINE``, default "auto" (native
+            where a C compiler is found). The two give the same numbers bit for bit.
 
     Raises:
         ValueError / TypeError: mismatched lengths, an unsupported command kind, a constant
@@ -294,7 +321,8 @@ class BatchSimulator:
 
     def __init__(self, fish: FishSpec | FishModel, *, fluid: Any = None, drives: Sequence[Drive | None],
                  forces: Sequence[Any] | None = None, dt: float = 1e-3, actuators: ActuatorBank | None = None,
-                 preload: PreloadPolicy = "spec", threads: int | None = None, allow_large_dt: bool = False) -> None:
+                 preload: PreloadPolicy = "spec", threads: int | None = None, allow_large_dt: bool = False,
+                 engine: Literal["auto", "native", "numba"] | None = None) -> None:
         if getattr(fluid, "model", "strip") == "panel" or getattr(fluid, "stateful", False):
             raise ValueError("BatchSimulator runs the strip fluid only (its compiled kernel); run the panel fluid "
                              "(FluidSpec(model='panel')) through fishsim.sim.Simulator")
@@ -310,7 +338,7 @@ class BatchSimulator:
             raise ValueError(f"give one forces entry per fish: {len(drives)} drives but {len(forces)} forces")
         fish_model = fish if isinstance(fish, FishModel) else build_model(fish)
         template = FishDynamics(fish_model, fluid=fluid, actuators=actuators, backend="numba")
-        self._init(template, drives, forces, dt, actuators, preload, threads)
+        self._init(template, drives, forces, dt, actuators, preload, threads, engine)
         # the time-step guard for the stiffest body any fish may reach (the top of the force
         # range); the drive joint counts as held only if every fish has an exact angle drive;
         # the fastest drive frequency of any fish must be resolved (a torque drive of that
@@ -323,21 +351,26 @@ class BatchSimulator:
                                                actuators=actuators, allow_large_dt=bool(allow_large_dt))
 
     @classmethod
-    def from_dynamics(cls, dynamics: FishDynamics, dt: float, *, preload: PreloadPolicy = "spec") -> BatchSimulator:
+    def from_dynamics(cls, dynamics: FishDynamics, dt: float, *, preload: PreloadPolicy = "spec",
+                      engine: Literal["auto", "native", "numba"] | None = None) -> BatchSimulator:
         """A batch of one from a ready FishDynamics (numba backend): its fish, fluid, drive,
         command and actuators (what :meth:`fishsim.sim.Simulator.run` uses)."""
         self = cls.__new__(cls)
-        self._init(dynamics, [dynamics.drive], [dynamics.schedule], dt, dynamics.actuators, preload, 1)
+        self._init(dynamics, [dynamics.drive], [dynamics.schedule], dt, dynamics.actuators, preload, 1, engine)
         return self
 
     # ------------------------------------------------------------------ construction
     def _init(self, template: FishDynamics, drives: list, forces: list, dt: float, actuators: Any,
-              preload: str, threads: int | None) -> None:
+              preload: str, threads: int | None, engine: str | None = None) -> None:
         if getattr(template, "_kernel", None) is None:
             raise ValueError("BatchSimulator needs the compiled kernel (numba); it is not available here")
         dt = check_seconds("dt", dt)
         act_mod, batch_mod, drive_mod, integ, _ = _compiled()
         self._act_mod, self._batch, self._drive_mod, self._integ = act_mod, batch_mod, drive_mod, integ
+        from fishsim.sim import native
+
+        self.engine = native.engine_choice(engine)
+        self._loop = native if self.engine == "native" else _NumbaLoop(batch_mod, integ)
         self.dt = float(dt)
         self.dynamics = template
         spec = template.spec
@@ -412,7 +445,7 @@ class BatchSimulator:
         self._started = np.zeros(K, dtype=bool)
         from fishsim.sim.warmup import ensure_compiled
 
-        ensure_compiled("batch")  # after the checks: a bad input is said before a first compile
+        ensure_compiled("batch", engine=self.engine)  # after the checks: a bad input is said before a first compile
 
     def _pack_drives(self, indices: Sequence[int] | range, drives: Sequence[Drive | None]) -> None:
         """(Re)build the drive arrays of the given fish (grows the profile axis if needed)."""
@@ -612,7 +645,7 @@ class BatchSimulator:
                     x[nq:2 * nq] = given["v0"][n]
             # the prescribed entries and an abrupt exact drive's start impulse (FishDynamics.apply_start);
             # without x0 first the forces settled on the command at 0
-            start = self._integ.apply_start if "x0" in given else b.initial_state
+            start = self._loop.apply_start if "x0" in given else self._loop.initial_state
             code = start(x, self._work[k, b._W_SCRATCH], self._meta, self._ints, self._floats, self._buf[k], self._boff,
                          self._dkind[k], self._drive_f[k], self._profile[k], self._n_prof[k], self._skind[k],
                          self._knot_t[k], self._knot_f[k], self._n_knots[k], self._bank, self._scratch[k], bad)
@@ -625,31 +658,20 @@ class BatchSimulator:
             self._first_loss[k] = np.nan
             self._started[k] = True
             # the Simulator checks the initial state too: a bad one fails the fish at t = 0
-            b.check_state(0.0, self._x[k], self._module_index, self._angle_limit, self._state_i[k], self._state_f[k])
+            self._loop.check_state(0.0, self._x[k], self._module_index, self._angle_limit, self._state_i[k], self._state_f[k])
 
     # ------------------------------------------------------------------ stepping
     def _call(self, n_steps: int, end_step: NDArray[np.int64], final_record: bool, record_every: int,
               active: NDArray[np.bool_], records: NDArray[np.float64]) -> None:
-        b = self._batch
         args = (n_steps, self.dt, end_step, final_record, record_every, active, self._x, self._meta, self._ints,
                 self._floats, self._buf, self._boff, self._module_index, self._angle_limit, self._dkind,
                 self._drive_f, self._profile, self._n_prof, self._skind, self._knot_t, self._knot_f, self._n_knots,
                 self._bank, self._state_i, self._state_f, self._first_loss, self._acc, records, self._work,
                 self._scratch)
         if self.n_fish == 1 or self.threads == 1:
-            b.advance_batch_serial(*args)
-            return
-        if self.threads is None:
-            b.advance_batch(*args)
-            return
-        import numba
-
-        previous = numba.get_num_threads()
-        numba.set_num_threads(min(self.threads, numba.config.NUMBA_NUM_THREADS))
-        try:
-            b.advance_batch(*args)
-        finally:
-            numba.set_num_threads(previous)
+            self._loop.advance_batch_serial(*args)
+        else:
+            self._loop.advance_batch(*args, threads=self.threads)
 
     def advance(self, n_steps: int, *, forces: ArrayLike | None = None,
                 active: ArrayLike | None = None, energetics: Any = None) -> BatchAdvance:

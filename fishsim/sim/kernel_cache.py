@@ -27,7 +27,7 @@ import sys
 from functools import lru_cache
 from pathlib import Path
 
-__all__ = ["compiled_sources", "install_cache_locator", "kernel_cache_dir"]
+__all__ = ["compiled_sources", "install_cache_locator", "kernel_cache_dir", "kernel_cache_root"]
 
 _SIM = Path(__file__).resolve().parent
 
@@ -56,7 +56,9 @@ def _key() -> str:
     return digest.hexdigest()[:20]
 
 
-def _root() -> Path:
+def kernel_cache_root() -> Path:
+    """The folder that holds every build's kernels: ``$FISHSIM_CACHE_DIR``, else
+    ``$NUMBA_CACHE_DIR/fishsim``, else the user's cache folder (the module docstring)."""
     if os.environ.get("FISHSIM_CACHE_DIR"):
         return Path(os.environ["FISHSIM_CACHE_DIR"])
     if os.environ.get("NUMBA_CACHE_DIR"):
@@ -72,7 +74,7 @@ def _root() -> Path:
 def kernel_cache_dir() -> Path:
     """The folder numba caches this build's kernels in (see the module docstring); read at
     import of :mod:`fishsim.sim.compiled`, so set the environment variables before that."""
-    return _root() / f"kernels-{_key()}"
+    return kernel_cache_root() / f"kernels-{_key()}"
 
 
 def _is_kernel_source(py_file: str) -> bool:

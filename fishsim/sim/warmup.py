@@ -31,7 +31,7 @@ import logging
 import time
 from collections.abc import Iterator, Sequence
 
-__all__ = ["KERNELS", "compile_kernels", "ensure_compiled", "install_compile_notice", "kernels_cached",
+__all__ = ["KERNELS", "compile_kernels", "compile_message", "ensure_compiled", "install_compile_notice", "kernels_cached",
            "quiet_compile_notice"]
 
 KERNELS = ("batch", "derivative", "rk4")
@@ -45,6 +45,21 @@ LOG = logging.getLogger("fishsim.compile")
 
 _COMPILE_MESSAGE = ("compiling the simulation kernel (numba; once per machine and fishsim version; later runs "
                     "load it from the cache)...")
+_NATIVE_MESSAGE = ("compiling the simulation kernel (C; once per machine and fishsim version, about a second; later "
+                   "runs load it from the cache)...")
+
+
+def compile_message(kernels: Sequence[str] = ("batch",), engine: str | None = None) -> str:
+    """The line said before compiling ``kernels``: the C engine's build (about a second) when the
+    batch loop is all and the batch runs on the C engine (:func:`fishsim.sim.native.engine_choice`),
+    numba's otherwise (tens of seconds on 2 cores)."""
+    from fishsim.sim import native
+
+    names = _check_names(kernels)
+    if names == ("batch",) and native.engine_choice(engine) == "native":
+        return _NATIVE_MESSAGE
+    return ("compiling the simulation kernel (numba; once per machine and fishsim version, 30-60 s on 2 cores; "
+            "later runs load it from the cache)...")
 
 
 def _check_names(kernels: Sequence[str]) -> tuple[str, ...]:
@@ -55,9 +70,11 @@ def _check_names(kernels: Sequence[str]) -> tuple[str, ...]:
     return names
 
 
-def compile_kernels(kernels: Sequence[str] = ("batch",)) -> dict[str, float]:
+def compile_kernels(kernels: Sequence[str] = ("batch",), engine: str | None = None) -> dict[str, float]:
     """Compile (or load from numba's cache) the named kernels (:data:`KERNELS`) on a tiny fish,
-    now and without a word (the caller asked for it; :func:`ensure_compiled` says it).
+    now and without a word (the caller asked for it; :func:`ensure_compiled` says it). The batch
+    loop is the one of ``engine`` (:func:`fishsim.sim.native.engine_choice`): the C engine's
+    build, or numba's compile.
 
     Returns:
         the wall time of each, s, in the order given (a cache load takes well under a second).
@@ -65,16 +82,23 @@ def compile_kernels(kernels: Sequence[str] = ("batch",)) -> dict[str, float]:
     Raises:
         ValueError: a name that is not one of :data:`KERNELS`.
     """
+    from fishsim.sim import native
+
     names = _check_names(kernels)
-    _READY.update(names)  # the BatchSimulator below needs no ensure_compiled of its own
+    chosen = native.engine_choice(engine)
+    _READY.update(_ready_key(name, chosen) for name in names)  # the BatchSimulator below needs no ensure_compiled
     times: dict[str, float] = {}
     with quiet_compile_notice():  # the caller asked for it: it is not announced
         for name in names:
-            times[name] = _compile_one(name)
+            times[name] = _compile_one(name, chosen)
     return times
 
 
-def _compile_one(name: str) -> float:
+def _ready_key(name: str, engine: str) -> str:
+    return f"{name}:{engine}" if name == "batch" else name
+
+
+def _compile_one(name: str, engine: str = "numba") -> float:
     """Run the named kernel once on a tiny fish (compiling or loading it); wall time, s."""
     from fishsim.body import default_fish
     from fishsim.hydro import FluidSpec
@@ -82,11 +106,18 @@ def _compile_one(name: str) -> float:
     from fishsim.sim.dynamics import FishDynamics
 
     t0 = time.perf_counter()
-    if name == "batch":
+    if name == "batch" and engine == "native":
+        from fishsim.sim import native
+
+        native.load()  # the build; the entry points need nothing more
+    elif name == "batch":
         # Simulator.run starts from its own x0; a sweep's batch settles its initial state in
         # compiled code (initial_state): both paths, 3 steps each
-        Simulator(default_fish(1), forces=55.0, dt=1e-3).run(3e-3, record_every=1)
-        BatchSimulator(default_fish(1), drives=[None], forces=[55.0], dt=1e-3, threads=1).run(3e-3)
+        x0 = FishDynamics(default_fish(1), fluid=FluidSpec(), backend="numba").initial_state()
+        batch = BatchSimulator(default_fish(1), fluid=FluidSpec(), drives=[None], forces=[55.0], dt=1e-3, threads=1,
+                               engine="numba")
+        batch.run(3e-3, x0=x0[None])
+        BatchSimulator(default_fish(1), drives=[None], forces=[55.0], dt=1e-3, threads=1, engine="numba").run(3e-3)
     else:
         dyn = FishDynamics(default_fish(1), fluid=FluidSpec(), backend="numba")
         x = dyn.initial_state()
@@ -106,16 +137,23 @@ def _entry_points(name: str) -> tuple:
             "derivative": (fish_physics_packed,), "rk4": (rk4_packed,)}[name]
 
 
-def kernels_cached(kernels: Sequence[str] = ("batch",)) -> bool | None:
+def kernels_cached(kernels: Sequence[str] = ("batch",), engine: str | None = None) -> bool | None:
     """Whether numba's cache holds machine code for this source of the named kernels
     (:data:`KERNELS`; default the batch loop that ``Simulator.run`` and the sweeps call, so that
     a run starts in well under a second); False when the first run will compile (tens of
     seconds), None when it cannot tell (a numba whose cache layout differs).
 
     Reads numba's on-disk index (``Dispatcher._cache``; numba drops entries whose source
-    changed), compiles nothing.
+    changed), or, for the batch loop on the C engine (``engine``, see
+    :func:`fishsim.sim.native.engine_choice`), whether its library is built; compiles nothing.
     """
+    from fishsim.sim import native
+
     names = _check_names(kernels)
+    if "batch" in names and native.engine_choice(engine) == "native":
+        if not native.is_built():
+            return False
+        names = tuple(n for n in names if n != "batch")
     try:
         entry_points = [d for name in names for d in _entry_points(name)]
         return all(bool(d._cache._cache_file._load_index()) for d in entry_points)
@@ -153,21 +191,26 @@ class _CompileNotice:
 _READY: set[str] = set()
 
 
-def ensure_compiled(kernel: str) -> None:
+def ensure_compiled(kernel: str, engine: str | None = None) -> None:
     """Before a kernel's first use in this process: if numba's cache lacks it, say so once on the
     ``fishsim.compile`` logger, compile it (:func:`compile_kernels`) and say how long it took.
     The library calls this where a run starts (``BatchSimulator`` for the batch loop), so that
-    its several entry points are one announced compile; a warm cache costs one index read."""
-    if kernel in _READY:
+    its several entry points are one announced compile; a warm cache costs one index read.
+    ``engine``: the batch loop's (:func:`fishsim.sim.native.engine_choice`)."""
+    from fishsim.sim import native
+
+    chosen = native.engine_choice(engine)
+    key = _ready_key(kernel, chosen)
+    if key in _READY:
         return
-    _READY.add(kernel)  # first: compile_kernels itself builds a BatchSimulator
-    if kernels_cached([kernel]) is not False:
+    _READY.add(key)  # first: compile_kernels itself builds a BatchSimulator
+    if kernels_cached([kernel], chosen) is not False:
         return
     install_compile_notice()
     say = _NOTICE is None or not _NOTICE.quiet  # quiet: the caller says it itself (the CLI)
     if say:
-        LOG.warning(_COMPILE_MESSAGE)
-    seconds = compile_kernels([kernel])[kernel]
+        LOG.warning(compile_message([kernel], chosen))
+    seconds = compile_kernels([kernel], chosen)[kernel]
     if say:
             LOG.warning("compiled in %.1f s", seconds)
 

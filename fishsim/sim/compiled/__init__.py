@@ -1,5 +1,11 @@
 """The compiled (numba) engine, one small module per pipeline stage.
 
+The batch loop's modules (from :mod:`.drive` to :mod:`.batch`) each have a C twin of the same
+name in :mod:`fishsim.sim.native` (``drive.c``, ..., ``batch.c``), the same arithmetic in the same
+order: the batch runs on the C engine where a C compiler is found (it builds in about a second,
+where this package compiles for 30-60 s on 2 cores), on this one otherwise, bit for bit alike
+(``tests/test_native_engine.py``). An edit here is an edit there.
+
 Each module mirrors a numpy reference module of fishsim and is tested against it
 (``tests/test_compiled_stages.py`` for the derivative's stages, ``tests/test_fastpath.py`` for
 the whole derivative, the batch tests for the rest):

@@ -1,0 +1,93 @@
+/* fishsim's C engine: the batch loop of fishsim.sim.batch.BatchSimulator in C, one file per
+ * pipeline stage as in fishsim/sim/compiled/ (each mirrors the numba module of its name, which
+ * stays the fallback where no C compiler is found). Built as one translation unit, so that the
+ * stages inline into the loop as the numba modules do, by fishsim.sim.native on first use
+ * (about a second; cached per build beside the numba kernels).
+ *
+ * The exported functions take the arrays of BatchSimulator as flat pointers, C-contiguous; dims
+ * (fs_advance_batch) = (nb, P, Q, R, W): the buffer length per fish, the profile and knot
+ * capacities, the record rows and width. */
+#include "common.h"
+#include "drive.c"
+#include "schedule.c"
+#include "actuators.c"
+#include "kinematics.c"
+#include "rigid.c"
+#include "added_mass.c"
+#include "drag.c"
+#include "lighthill.c"
+#include "raprpm.c"
+#include "linalg.c"
+#include "physics.c"
+#include "integrator.c"
+#include "batch.c"
+
+#define FS_EXPORT __attribute__((visibility("default")))
+
+/* The version of this interface: fishsim.sim.native refuses a library that reports another. */
+FS_EXPORT i64 fs_abi_version(void) { return 1; }
+
+static Fish make_fish(const i64 *meta, const i64 *ints, const double *floats, double *buf, const i64 *boff, i64 dkind,
+                      const double *drive_f, const double *profile, i64 P, i64 n_prof, i64 skind,
+                      const double *knot_t, const double *knot_f, i64 n_knots, const double *bank, double *scratch,
+                      double *bad) {
+    Fish F = {meta, ints, floats, buf, boff, dkind, drive_f, profile, P, n_prof, skind, knot_t, knot_f, n_knots, bank,
+              scratch, bad};
+    return F;
+}
+
+/* advance_fish for every fish k in [k_begin, k_end) with active[k] (advance_batch_serial). */
+FS_EXPORT void fs_advance_batch(i64 k_begin, i64 k_end, i64 n_steps, double dt, const i64 *end_step, i64 final_record,
+                                i64 record_every, const uint8_t *active, double *x, const i64 *meta, const i64 *ints,
+                                const double *floats, double *buf, const i64 *boff, const i64 *module_index,
+                                const double *angle_limit, const i64 *dkind, const double *drive_f,
+                                const double *profile, const i64 *n_prof, const i64 *skind, const double *knot_t,
+                                const double *knot_f, const i64 *n_knots, const double *bank, i64 *state_i,
+                                double *state_f, double *first_loss, double *acc, double *records, double *work,
+                                double *scratch, const i64 *dims) {
+    const i64 nb = dims[0], P = dims[1], Q = dims[2], R = dims[3], W = dims[4];
+    const i64 n = meta[M_NSTATE], n_mod = meta[M_NMOD];
+    double bad[2] = {0.0, 0.0};
+    for (i64 k = k_begin; k < k_end; k++) {
+        if (!active[k]) continue;
+        Fish F = make_fish(meta, ints, floats, buf + k * nb, boff, dkind[k], drive_f + k * 17, profile + k * 3 * P,
+                           P, n_prof[k], skind[k], knot_t + k * Q, knot_f + k * Q * n_mod * 2, n_knots[k], bank,
+                           scratch + k * 4 * n_mod, bad);
+        advance_fish(&F, n_steps, dt, end_step[k], final_record != 0, record_every, x + k * n, module_index,
+                     angle_limit, state_i + k * N_STATE_I, state_f + k * N_STATE_F, first_loss + k * n_mod * 2,
+                     acc + k * 4, records + k * R * W, R, W, work + k * N_WORK * n);
+    }
+}
+
+/* apply_start (start == 0) or initial_state (start == 1) of one fish, on its own rows. Returns
+ * the refused-command code (0 if fine). */
+FS_EXPORT i64 fs_start(i64 settle_forces, double *x, double *xdot_scratch, const i64 *meta, const i64 *ints,
+                       const double *floats, double *buf, const i64 *boff, i64 dkind, const double *drive_f,
+                       const double *profile, i64 P, i64 n_prof, i64 skind, const double *knot_t,
+                       const double *knot_f, i64 n_knots, const double *bank, double *scratch, double *bad) {
+    Fish F = make_fish(meta, ints, floats, buf, boff, dkind, drive_f, profile, P, n_prof, skind, knot_t, knot_f,
+                       n_knots, bank, scratch, bad);
+    if (settle_forces) { /* initial_state: the forces settled on the command at 0, admitted */
+        const i64 nq = meta[M_NQ], base = nq + meta[M_NV], n_mod = meta[M_NMOD];
+        double *raw = scratch, *admitted = scratch + 2 * n_mod;
+        schedule_command(&F, 0.0, raw);
+        for (i64 j = 0; j < n_mod; j++) {
+            admitted[2 * j] = raw[2 * j];
+            admitted[2 * j + 1] = raw[2 * j + 1];
+        }
+        if (meta[M_ACTUATORS] != 0) {
+            i64 r = admit(meta[M_ACTUATORS], bank, n_mod, admitted, bad);
+            if (r >= 0) return 1 + r;
+        }
+        for (i64 j = 0; j < n_mod; j++) {
+            x[base + 2 * j] = admitted[2 * j];
+            x[base + 2 * j + 1] = admitted[2 * j + 1];
+        }
+    }
+    return apply_start(&F, x, xdot_scratch);
+}
+
+FS_EXPORT i64 fs_check_state(double t, const double *x, i64 n, const i64 *module_index, const double *angle_limit,
+                             i64 n_mod, i64 *state_i, double *state_f) {
+    return check_state(t, x, n, module_index, angle_limit, n_mod, state_i, state_f);
+}
