@@ -769,3 +769,50 @@ def test_threads_do_not_change_a_bit() -> None:
     _compare(runs["native", 1], runs["native", 2])
     _compare(runs["numba", 2], runs["native", 2])
     assert runs["numba", 1].arrays["run.status.reason"].tolist().count("angle") == 1
+
+
+# ---------------------------------------------------------------- the single fish's kernel
+def _single_fish_cases() -> dict[str, dict]:
+    profile = FrequencyProfile((0.0, 0.25), (1.2, 1.9))
+    return {
+        "exact-ramp": dict(drive=AngleDrive(0.3, 1.6, ramp_time=0.5), forces=40.0),
+        "exact-profile-schedule": dict(drive=AngleDrive(0.25, profile, ramp_time=0.1),
+                                       forces=PiecewiseLinearForce([0.0, 0.2, 0.4], [20.0, 70.0, 45.0], 4)),
+        "servo": dict(drive=AngleDrive(0.3, 1.7, servo=PDServo(4.0, 0.05, 0.2)),
+                      forces=55.0),
+        "torque": dict(drive=TorqueDrive(0.2, 1.5), forces=70.0),
+        "no-drive-current": dict(drive=None, forces=30.0, fluid=FluidSpec(current=(0.2, -0.05))),
+        "three-modules-dry": dict(drive=AngleDrive(0.2, 2.0), forces=50.0, n=3, fluid=None),
+    }
+
+
+@pytest.mark.parametrize("case", list(_single_fish_cases()))
+def test_the_single_fish_kernel_is_numbas_bit_for_bit(case: str) -> None:
+    """FishKernel.run (FishDynamics.derivative / evaluate) and FishKernel.rk4 (the fused
+    FishDynamics.rk4_step, with and without k1) on the C engine equal numba's exactly."""
+    from fishsim.sim import native
+    from fishsim.sim.dynamics import FishDynamics
+
+    if native.compiler() is None and not native.is_built():
+        pytest.skip("no C compiler found: the C engine cannot be built here")
+    spec = dict(_single_fish_cases()[case])
+    n = spec.pop("n", 4)
+    fluid = spec.pop("fluid", FluidSpec())
+    got = {}
+    for engine in ("numba", "native"):
+        dyn = FishDynamics(default_fish(n), fluid=fluid, backend="numba", **spec)
+        dyn._kernel.engine = engine
+        x = dyn.initial_state()
+        x[:dyn.nq] += 0.02 * np.sin(np.arange(dyn.nq))
+        x[dyn.nq:2 * dyn.nq] += 0.1 * np.cos(np.arange(dyn.nq))
+        rows = [dyn.derivative(0.31, x), dyn.evaluate(0.31, x).vdot]
+        y, t = x.copy(), 0.0
+        legs = np.zeros((dyn.n_modules, 2))
+        for i in range(60):
+            k1 = dyn.derivative(t, y) if i % 2 else None
+            y = dyn.rk4_step(t, y, 2e-3, k1=k1, leg_force_out=legs)
+            t += 2e-3
+            rows += [y.copy(), legs.copy(), dyn.last_leg_force.copy()]
+        got[engine] = rows
+    for i, (a, b) in enumerate(zip(got["numba"], got["native"])):
+        assert np.array_equal(a, b), f"{case}: output {i} differs by {np.max(np.abs(a - b)):.3g}"

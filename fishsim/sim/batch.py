@@ -370,7 +370,7 @@ class BatchSimulator:
         from fishsim.sim import native
 
         self.engine = native.engine_choice(engine)
-        self._loop = native if self.engine == "native" else _NumbaLoop(batch_mod, integ)
+        self._loop = native.NativeLoop() if self.engine == "native" else _NumbaLoop(batch_mod, integ)
         self.dt = float(dt)
         self.dynamics = template
         spec = template.spec

@@ -16,9 +16,11 @@ ints, floats, buffer; a call passes five arrays) and holds the fused RK4 step
 (:func:`rk4_packed`). It does not import :mod:`fishsim.sim.dynamics` (``compile_kernels``, which
 builds a fish, lives in :mod:`fishsim.sim.warmup`).
 
-Compiled with ``cache=True``: the first call on a machine compiles (about 10-20 s on the 2-core
+Compiled with ``cache=True``: the first call on a machine compiles (about 15 s on the 2-core
 development machine, :func:`fishsim.sim.warmup.compile_kernels`); later processes load the
-cached machine code. numba is optional: ``FishDynamics(backend="auto")``, the default, falls
+cached machine code. Where a C compiler is found the kernel runs on the C engine's twins of
+:func:`fish_physics_packed` and :func:`rk4_packed` instead (:mod:`fishsim.sim.native`, built in
+about a second, bit for bit the same; ``FISHSIM_ENGINE=numba`` keeps numba's). numba is optional: ``FishDynamics(backend="auto")``, the default, falls
 back to the numpy path when this module cannot be imported.
 """
 
@@ -315,12 +317,32 @@ class FishKernel:
         self.mats, self.vecs = views["mats"], views["vecs"]
         self.seg_wrench, self.tail_world = views["seg_wrench"], views["tail_world"]
         self.module_out, self.scalars = views["module_out"], views["scalars"]
+        from fishsim.sim import native
+
+        self.engine: str = native.engine_choice()
+        """Which engine runs :meth:`run` and :meth:`rk4`: "native" (the C engine,
+        :mod:`fishsim.sim.native`) or "numba" (``$FISHSIM_ENGINE``, default auto: native where a C
+        compiler is found). :meth:`terms` (diagnostics) is numba's on either."""
+        self._c_ints: int | None = None
 
     def run(self, x: NDArray[np.float64], xdot: NDArray[np.float64]) -> bool:
         """Fill xdot[:nq + nv] and the output buffers at state x (float64, C-contiguous), with
         ``self.forces`` and ``self.drive`` set by the caller; False if the total mass matrix was
-        not positive definite (then ``mats[2]`` and ``vecs[0]`` hold the system for an LU solve)."""
+        not positive definite (then ``mats[2]`` and ``vecs[0]`` hold the system for an LU solve).
+        On :attr:`engine` "native" the C engine's twin (``fs_physics_packed``), bit for bit."""
+        if self.engine == "native":
+            return bool(self._c_library().fs_physics_packed(x.ctypes.data, self._c_ints, self._c_floats,
+                                                           self._c_buffer, xdot.ctypes.data))
         return fish_physics_packed(x, self._ints, self._floats, self._buffer, xdot)
+
+    def _c_library(self):
+        from fishsim.sim import native
+
+        if self._c_ints is None:  # the addresses of the kernel's own arrays, once
+            self._c_ints, self._c_floats = self._ints.ctypes.data, self._floats.ctypes.data
+            self._c_buffer = self._buffer.ctypes.data
+            self._c_inputs = (self.drive.ctypes.data, self.forces.ctypes.data, self.module_out.ctypes.data)
+        return native.load()
 
     def terms(self, x: NDArray[np.float64], xdot: NDArray[np.float64]) -> bool:
         """As :meth:`run` (the same derivative), and also the rigid mass matrix M (``mats[0]``), the
@@ -332,7 +354,15 @@ class FishKernel:
             stage_drive: NDArray[np.float64], stage_forces: NDArray[np.float64], servo: NDArray[np.float64],
             work: NDArray[np.float64], out: NDArray[np.float64], leg_force_1: NDArray[np.float64]) -> bool:
         """One fused RK4 step (:func:`rk4_packed`; arrays float64, C-contiguous); False if a
-        stage's Cholesky solve failed."""
+        stage's Cholesky solve failed. On :attr:`engine` "native" the C engine's twin
+        (``fs_rk4_packed``), bit for bit."""
+        if self.engine == "native":
+            lib = self._c_library()
+            drive, forces, module_out = self._c_inputs
+            return bool(lib.fs_rk4_packed(x.ctypes.data, h, k1.ctypes.data, int(have_k1), stage_drive.ctypes.data,
+                                          stage_forces.ctypes.data, stage_forces.shape[0], servo.ctypes.data,
+                                          self._c_ints, self._c_floats, self._c_buffer, drive, forces, module_out,
+                                          work.ctypes.data, out.ctypes.data, leg_force_1.ctypes.data))
         return rk4_packed(x, h, k1, have_k1, stage_drive, stage_forces, servo, self._ints, self._floats,
                           self._buffer, self.drive, self.forces, self.module_out, work, out, leg_force_1)
 

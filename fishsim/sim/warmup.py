@@ -50,13 +50,13 @@ _NATIVE_MESSAGE = ("compiling the simulation kernel (C; once per machine and fis
 
 
 def compile_message(kernels: Sequence[str] = ("batch",), engine: str | None = None) -> str:
-    """The line said before compiling ``kernels``: the C engine's build (about a second) when the
-    batch loop is all and the batch runs on the C engine (:func:`fishsim.sim.native.engine_choice`),
-    numba's otherwise (tens of seconds on 2 cores)."""
+    """The line said before compiling ``kernels``: the C engine's build (about a second; it holds
+    every kernel) where the C engine runs (:func:`fishsim.sim.native.engine_choice`), numba's
+    otherwise (tens of seconds on 2 cores)."""
     from fishsim.sim import native
 
-    names = _check_names(kernels)
-    if names == ("batch",) and native.engine_choice(engine) == "native":
+    _check_names(kernels)
+    if native.engine_choice(engine) == "native":
         return _NATIVE_MESSAGE
     return ("compiling the simulation kernel (numba; once per machine and fishsim version, 30-60 s on 2 cores; "
             "later runs load it from the cache)...")
@@ -95,7 +95,7 @@ def compile_kernels(kernels: Sequence[str] = ("batch",), engine: str | None = No
 
 
 def _ready_key(name: str, engine: str) -> str:
-    return f"{name}:{engine}" if name == "batch" else name
+    return f"{name}:{engine}"
 
 
 def _compile_one(name: str, engine: str = "numba") -> float:
@@ -106,10 +106,10 @@ def _compile_one(name: str, engine: str = "numba") -> float:
     from fishsim.sim.dynamics import FishDynamics
 
     t0 = time.perf_counter()
-    if name == "batch" and engine == "native":
+    if engine == "native":
         from fishsim.sim import native
 
-        native.load()  # the build; the entry points need nothing more
+        native.load()  # the build (every kernel is in the one library); the entry points need nothing more
     elif name == "batch":
         # Simulator.run starts from its own x0; a sweep's batch settles its initial state in
         # compiled code (initial_state): both paths, 3 steps each
@@ -120,6 +120,7 @@ def _compile_one(name: str, engine: str = "numba") -> float:
         BatchSimulator(default_fish(1), drives=[None], forces=[55.0], dt=1e-3, threads=1, engine="numba").run(3e-3)
     else:
         dyn = FishDynamics(default_fish(1), fluid=FluidSpec(), backend="numba")
+        dyn._kernel.engine = "numba"  # numba's kernel, whatever FISHSIM_ENGINE says
         x = dyn.initial_state()
         if name == "derivative":
             dyn.derivative(0.0, x)
@@ -150,10 +151,8 @@ def kernels_cached(kernels: Sequence[str] = ("batch",), engine: str | None = Non
     from fishsim.sim import native
 
     names = _check_names(kernels)
-    if "batch" in names and native.engine_choice(engine) == "native":
-        if not native.is_built():
-            return False
-        names = tuple(n for n in names if n != "batch")
+    if native.engine_choice(engine) == "native":  # one library holds every kernel
+        return native.is_built()
     try:
         entry_points = [d for name in names for d in _entry_points(name)]
         return all(bool(d._cache._cache_file._load_index()) for d in entry_points)
@@ -189,6 +188,11 @@ class _CompileNotice:
 
 
 _READY: set[str] = set()
+
+
+def compile_notice_quiet() -> bool:
+    """Whether a caller says compiles itself now (inside :func:`quiet_compile_notice`)."""
+    return _NOTICE is not None and _NOTICE.quiet > 0
 
 
 def ensure_compiled(kernel: str, engine: str | None = None) -> None:

@@ -22,7 +22,7 @@ takes the C engine where a C compiler is found (``$CC``, Python's own ``CC``, ``
 ``clang``) and numba otherwise. The derivative and RK4 kernels of a single
 :class:`~fishsim.sim.dynamics.FishDynamics` (``backend="numba"``) stay numba's.
 
-Threads: the C functions release the GIL (ctypes), so :func:`advance_batch` splits the fish of
+Threads: the C functions release the GIL (ctypes), so :meth:`NativeLoop.advance_batch` splits the fish of
 a batch into contiguous blocks, one per thread; each fish works only on its own rows, so the
 results do not depend on the number of threads (bitwise).
 """
@@ -45,10 +45,10 @@ from typing import Literal
 
 import numpy as np
 
-__all__ = ["ABI_VERSION", "ENGINES", "NativeEngineError", "advance_batch", "advance_batch_serial", "apply_start",
-           "build", "check_state", "compiler", "engine_choice", "initial_state", "is_built", "library_path", "load"]
+__all__ = ["ABI_VERSION", "ENGINES", "NativeEngineError", "NativeLoop", "build", "compiler", "engine_choice",
+           "is_built", "library_path", "load", "sources"]
 
-ABI_VERSION = 1
+ABI_VERSION = 2
 """The interface version ``engine.c`` reports (``fs_abi_version``); a library reporting another is refused."""
 
 ENGINES = ("auto", "native", "numba")
@@ -166,6 +166,10 @@ def _open(path: Path) -> ctypes.CDLL:
     lib.fs_start.restype = i64
     lib.fs_check_state.argtypes = [f64, ptr, i64, ptr, ptr, i64, ptr, ptr]
     lib.fs_check_state.restype = i64
+    lib.fs_physics_packed.argtypes = [ptr] * 5
+    lib.fs_physics_packed.restype = i64
+    lib.fs_rk4_packed.argtypes = [ptr, f64, ptr, i64, ptr, ptr, i64] + [ptr] * 10
+    lib.fs_rk4_packed.restype = i64
     return lib
 
 
@@ -182,12 +186,29 @@ def load() -> ctypes.CDLL:
         if _LIB is None:
             path = library_path()
             if not path.is_file():
-                path = build()
+                path = _announced_build()
             try:
                 _LIB = _open(path)
             except NativeEngineError:  # a damaged cache file: build it again
                 _LIB = _open(build())
     return _LIB
+
+
+def _announced_build() -> Path:
+    """:func:`build`, said once on the ``fishsim.compile`` logger (as numba's compiles are) unless a
+    caller says it itself (:func:`fishsim.sim.warmup.quiet_compile_notice`)."""
+    import time
+
+    from fishsim.sim import warmup
+
+    say = not warmup.compile_notice_quiet()
+    if say:
+        warmup.LOG.warning(warmup.compile_message(("batch",), "native"))
+    started = time.perf_counter()
+    path = build()
+    if say:
+        warmup.LOG.warning("compiled in %.1f s", time.perf_counter() - started)
+    return path
 
 
 def engine_choice(engine: str | None = None) -> Literal["native", "numba"]:
@@ -207,51 +228,6 @@ def engine_choice(engine: str | None = None) -> Literal["native", "numba"]:
 
 
 # ---------------------------------------------------------------- entry points (numba's signatures)
-def _data(array: np.ndarray) -> int:
-    return array.ctypes.data
-
-
-def _check(arrays: tuple[np.ndarray, ...]) -> None:
-    for a in arrays:
-        if not a.flags.c_contiguous:
-            raise ValueError("the C engine needs C-contiguous arrays")
-
-
-def _advance(k_begin, k_end, n_steps, dt, end_step, final_record, record_every, active, x, meta, ints, floats, buf,
-             boff, module_index, angle_limit, dkind, drive_f, profile, n_prof, skind, knot_t, knot_f, n_knots, bank,
-             state_i, state_f, first_loss, acc, records, work, scratch, dims) -> None:
-    load().fs_advance_batch(
-        k_begin, k_end, n_steps, dt, _data(end_step), int(final_record), record_every, _data(active), _data(x),
-        _data(meta), _data(ints), _data(floats), _data(buf), _data(boff), _data(module_index), _data(angle_limit),
-        _data(dkind), _data(drive_f), _data(profile), _data(n_prof), _data(skind), _data(knot_t), _data(knot_f),
-        _data(n_knots), _data(bank), _data(state_i), _data(state_f), _data(first_loss), _data(acc), _data(records),
-        _data(work), _data(scratch), _data(dims))
-
-
-def _prepare(args: tuple) -> tuple:
-    """Check the batch arrays (types, contiguity) and append the dims array (nb, P, Q, R, W)."""
-    (n_steps, dt, end_step, final_record, record_every, active, x, meta, ints, floats, buf, boff, module_index,
-     angle_limit, dkind, drive_f, profile, n_prof, skind, knot_t, knot_f, n_knots, bank, state_i, state_f,
-     first_loss, acc, records, work, scratch) = args
-    arrays = args[2:3] + args[5:]
-    _check(arrays)
-    if active.dtype != np.bool_ or records.dtype != np.float64 or x.dtype != np.float64:
-        raise TypeError("the C engine needs the batch's own arrays (bool active, float64 states and records)")
-    dims = np.array([buf.shape[1], profile.shape[2], knot_t.shape[1], records.shape[1], records.shape[2]],
-                    dtype=np.int64)
-    return (int(n_steps), float(dt), end_step, final_record, int(record_every), *args[5:], dims)
-
-
-def advance_batch_serial(*args) -> None:
-    """``fishsim.sim.compiled.batch.advance_batch_serial`` in C (the same arguments): every
-    active fish in turn on the calling thread."""
-    prepared = _prepare(args)
-    _advance(0, args[6].shape[0], *prepared)
-
-
-_POOL: ThreadPoolExecutor | None = None
-
-
 def _forget_after_fork() -> None:
     """In a forked child (a sweep's pool worker) the parent's threads do not exist: start afresh
     (the library itself stays mapped and loaded)."""
@@ -260,52 +236,114 @@ def _forget_after_fork() -> None:
     _LOCK = threading.Lock()
 
 
+_POOL: ThreadPoolExecutor | None = None
 os.register_at_fork(after_in_child=_forget_after_fork)
 
 
-def advance_batch(*args, threads: int | None = None) -> None:
-    """``fishsim.sim.compiled.batch.advance_batch`` in C: the fish in contiguous blocks, one per
-    thread (``threads``, default ``os.cpu_count()``); bitwise the same as the serial loop."""
+def _pool(workers: int) -> ThreadPoolExecutor:
     global _POOL
-    prepared = _prepare(args)
-    K = args[6].shape[0]
-    workers = max(1, min(K, threads or os.cpu_count() or 1))
-    if workers == 1:
-        _advance(0, K, *prepared)
-        return
     with _LOCK:
         if _POOL is None or _POOL._max_workers < workers:
             _POOL = ThreadPoolExecutor(max_workers=max(workers, os.cpu_count() or 1),
                                        thread_name_prefix="fishsim-engine")
-    bounds = np.linspace(0, K, workers + 1).round().astype(int)
-    futures = [_POOL.submit(_advance, int(a), int(b), *prepared) for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
-    for future in futures:
-        future.result()
+        return _POOL
 
 
-def _start(settle: int, x, xdot_scratch, meta, ints, floats, buf, boff, dkind, drive_f, profile, n_prof, skind,
-           knot_t, knot_f, n_knots, bank, scratch, bad) -> int:
-    _check((x, xdot_scratch, meta, ints, floats, buf, boff, drive_f, profile, knot_t, knot_f, bank, scratch, bad))
-    return int(load().fs_start(settle, _data(x), _data(xdot_scratch), _data(meta), _data(ints), _data(floats),
-                               _data(buf), _data(boff), int(dkind), _data(drive_f), _data(profile), profile.shape[1],
-                               int(n_prof), int(skind), _data(knot_t), _data(knot_f), int(n_knots), _data(bank),
-                               _data(scratch), _data(bad)))
+class NativeLoop:
+    """The C engine's entry points for one :class:`~fishsim.sim.batch.BatchSimulator`, under the
+    names and with the arguments of the numba functions they mirror
+    (``fishsim.sim.compiled.batch.advance_batch_serial`` etc.).
 
+    The addresses of the batch's arrays are cached while the same array objects come back (an
+    address costs about a microsecond to read; an env calls once per control period), so every
+    array must stay C-contiguous and alive while it is in use, as the batch's own arrays are.
 
-def initial_state(*args) -> int:
-    """``fishsim.sim.compiled.batch.initial_state`` in C (the same arguments): the forces settled
-    on the command at 0, then :func:`apply_start`. Returns the refused-command code (0 if fine)."""
-    return _start(1, *args)
+    The library is loaded (built if need be) on the first call, not here: the caller announces
+    a build first (:func:`fishsim.sim.warmup.ensure_compiled`).
 
+    Raises (on the first call):
+        NativeEngineError: as :func:`load`.
+    """
 
-def apply_start(*args) -> int:
-    """``fishsim.sim.compiled.integrator.apply_start`` in C (the same arguments): what is
-    prescribed at 0 and an abrupt exact drive's start impulse. Returns the refused-command code."""
-    return _start(0, *args)
+    _N_ARRAYS = 26  # advance_batch's array arguments: end_step, then active .. scratch
 
+    def __init__(self) -> None:
+        self._arrays: list[np.ndarray | None] = [None] * self._N_ARRAYS
+        self._addresses = [0] * self._N_ARRAYS
+        self._dims = np.zeros(5, dtype=np.int64)
+        self._dims_address = self._dims.ctypes.data
 
-def check_state(t, x, module_index, angle_limit, state_i, state_f) -> bool:
-    """``fishsim.sim.compiled.batch.check_state`` in C (the same arguments)."""
-    _check((x, module_index, angle_limit, state_i, state_f))
-    return bool(load().fs_check_state(float(t), _data(x), x.shape[0], _data(module_index), _data(angle_limit),
-                                      module_index.shape[0], _data(state_i), _data(state_f)))
+    def _pointers(self, arrays: tuple[np.ndarray, ...]) -> list[int]:
+        cached, addresses = self._arrays, self._addresses
+        for i, a in enumerate(arrays):
+            if a is not cached[i]:
+                if not (isinstance(a, np.ndarray) and a.flags.c_contiguous):
+                    raise ValueError(f"the C engine needs C-contiguous numpy arrays (argument {i} is not)")
+                cached[i] = a
+                addresses[i] = a.ctypes.data
+        return addresses
+
+    def _call(self, args: tuple) -> tuple[list[int], int]:
+        (n_steps, dt, end_step, final_record, record_every, active, x, meta, ints, floats, buf, boff, module_index,
+         angle_limit, dkind, drive_f, profile, n_prof, skind, knot_t, knot_f, n_knots, bank, state_i, state_f,
+         first_loss, acc, records, work, scratch) = args
+        if active.dtype != np.bool_ or x.dtype != np.float64 or records.dtype != np.float64:
+            raise TypeError("the C engine needs the batch's own arrays (bool active, float64 states and records)")
+        pointers = self._pointers((end_step,) + args[5:])
+        dims = self._dims
+        dims[0], dims[1], dims[2] = buf.shape[1], profile.shape[2], knot_t.shape[1]
+        dims[3], dims[4] = records.shape[1], records.shape[2]
+        return pointers, x.shape[0]
+
+    def _run(self, k_begin: int, k_end: int, args: tuple, pointers: list[int]) -> None:
+        load().fs_advance_batch(k_begin, k_end, int(args[0]), float(args[1]), pointers[0], int(bool(args[3])),
+                                   int(args[4]), *pointers[1:], self._dims_address)
+
+    def advance_batch_serial(self, *args) -> None:
+        """Every active fish in turn on the calling thread."""
+        pointers, K = self._call(args)
+        self._run(0, K, args, pointers)
+
+    def advance_batch(self, *args, threads: int | None = None) -> None:
+        """The fish in contiguous blocks, one per thread (``threads``, default ``os.cpu_count()``);
+        bitwise the same as the serial loop."""
+        pointers, K = self._call(args)
+        workers = max(1, min(K, threads or os.cpu_count() or 1))
+        if workers == 1:
+            self._run(0, K, args, pointers)
+            return
+        bounds = np.linspace(0, K, workers + 1).round().astype(int)
+        futures = [_pool(workers).submit(self._run, int(a), int(b), args, list(pointers))
+                   for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
+        for future in futures:
+            future.result()
+
+    def _start(self, settle: int, x, xdot_scratch, meta, ints, floats, buf, boff, dkind, drive_f, profile, n_prof,
+               skind, knot_t, knot_f, n_knots, bank, scratch, bad) -> int:
+        arrays = (x, xdot_scratch, meta, ints, floats, buf, boff, drive_f, profile, knot_t, knot_f, bank, scratch, bad)
+        if not all(a.flags.c_contiguous for a in arrays):
+            raise ValueError("the C engine needs C-contiguous numpy arrays")
+        d = [a.ctypes.data for a in arrays]
+        return int(load().fs_start(settle, d[0], d[1], d[2], d[3], d[4], d[5], d[6], int(dkind), d[7], d[8],
+                                      profile.shape[1], int(n_prof), int(skind), d[9], d[10], int(n_knots), d[11],
+                                      d[12], d[13]))
+
+    def initial_state(self, *args) -> int:
+        """The forces settled on the command at 0 (admitted by the drivers), then
+        :meth:`apply_start`. Returns the refused-command code (0 if fine)."""
+        return self._start(1, *args)
+
+    def apply_start(self, *args) -> int:
+        """What is prescribed at 0 and an abrupt exact drive's start impulse (``FishDynamics.apply_start``).
+        Returns the refused-command code (0 if fine)."""
+        return self._start(0, *args)
+
+    def check_state(self, t, x, module_index, angle_limit, state_i, state_f) -> bool:
+        """``Simulator.check_state``: False (and the status set) for a non-finite entry or a
+        module outside its valid angle range."""
+        arrays = (x, module_index, angle_limit, state_i, state_f)
+        if not all(a.flags.c_contiguous for a in arrays):
+            raise ValueError("the C engine needs C-contiguous numpy arrays")
+        return bool(load().fs_check_state(float(t), x.ctypes.data, x.shape[0], module_index.ctypes.data,
+                                             angle_limit.ctypes.data, module_index.shape[0], state_i.ctypes.data,
+                                             state_f.ctypes.data))

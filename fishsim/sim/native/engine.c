@@ -1,4 +1,5 @@
-/* fishsim's C engine: the batch loop of fishsim.sim.batch.BatchSimulator in C, one file per
+/* fishsim's C engine: the batch loop of fishsim.sim.batch.BatchSimulator and the single fish's
+ * derivative and fused RK4 step (fishsim.sim.kernels.FishKernel) in C, one file per
  * pipeline stage as in fishsim/sim/compiled/ (each mirrors the numba module of its name, which
  * stays the fallback where no C compiler is found). Built as one translation unit, so that the
  * stages inline into the loop as the numba modules do, by fishsim.sim.native on first use
@@ -19,13 +20,14 @@
 #include "raprpm.c"
 #include "linalg.c"
 #include "physics.c"
+#include "kernels.c"
 #include "integrator.c"
 #include "batch.c"
 
 #define FS_EXPORT __attribute__((visibility("default")))
 
 /* The version of this interface: fishsim.sim.native refuses a library that reports another. */
-FS_EXPORT i64 fs_abi_version(void) { return 1; }
+FS_EXPORT i64 fs_abi_version(void) { return 2; }
 
 static Fish make_fish(const i64 *meta, const i64 *ints, const double *floats, double *buf, const i64 *boff, i64 dkind,
                       const double *drive_f, const double *profile, i64 P, i64 n_prof, i64 skind,
@@ -90,4 +92,18 @@ FS_EXPORT i64 fs_start(i64 settle_forces, double *x, double *xdot_scratch, const
 FS_EXPORT i64 fs_check_state(double t, const double *x, i64 n, const i64 *module_index, const double *angle_limit,
                              i64 n_mod, i64 *state_i, double *state_f) {
     return check_state(t, x, n, module_index, angle_limit, n_mod, state_i, state_f);
+}
+
+/* FishKernel.run: the derivative at x into xdot[:nq + nv] (1), or 0 if the Cholesky solve failed. */
+FS_EXPORT i64 fs_physics_packed(const double *x, const i64 *ints, const double *floats, double *buffer, double *xdot) {
+    return fish_physics_packed(x, ints, floats, buffer, xdot);
+}
+
+/* FishKernel.rk4: one fused RK4 step (rk4_packed in kernels.c); stage_forces has n_rows rows. */
+FS_EXPORT i64 fs_rk4_packed(const double *x, double h, double *k1, i64 have_k1, const double *stage_drive,
+                            const double *stage_forces, i64 n_rows, const double *servo, const i64 *ints,
+                            const double *floats, double *buffer, double *drive, double *forces,
+                            const double *module_out, double *work, double *out, double *leg_force_1) {
+    return rk4_packed(x, h, k1, have_k1 != 0, stage_drive, stage_forces, n_rows, servo, ints, floats, buffer, drive,
+                      forces, module_out, work, out, leg_force_1);
 }
