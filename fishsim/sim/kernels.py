@@ -149,6 +149,12 @@ def rk4_packed(x, h, k1, have_k1, stage_drive, stage_forces, servo, ints, floats
     return True
 
 
+# the C engine's single-fish entry points (fishsim/sim/native/engine.c) and its address table:
+# ints, floats, buffer, drive, forces, module_out, then the call's arrays
+_C_RUN, _C_RK4 = 0, 1
+_C_FIXED = 6
+
+
 def _pack(pieces: dict[str, NDArray[Any]], dtype: Any) -> tuple[NDArray[Any], list[int], dict[str, NDArray[Any]]]:
     """One flat array holding the pieces (C order); their offsets; views of it with the pieces' shapes."""
     offsets, total = [], 0
@@ -323,26 +329,44 @@ class FishKernel:
         """Which engine runs :meth:`run` and :meth:`rk4`: "native" (the C engine,
         :mod:`fishsim.sim.native`) or "numba" (``$FISHSIM_ENGINE``, default auto: native where a C
         compiler is found). :meth:`terms` (diagnostics) is numba's on either."""
-        self._c_ints: int | None = None
+        self._c_table: NDArray[np.int64] | None = None  # the C engine's address table (_c_bind)
 
     def run(self, x: NDArray[np.float64], xdot: NDArray[np.float64]) -> bool:
         """Fill xdot[:nq + nv] and the output buffers at state x (float64, C-contiguous), with
         ``self.forces`` and ``self.drive`` set by the caller; False if the total mass matrix was
         not positive definite (then ``mats[2]`` and ``vecs[0]`` hold the system for an LU solve).
-        On :attr:`engine` "native" the C engine's twin (``fs_physics_packed``), bit for bit."""
+        On :attr:`engine` "native" the C engine's twin (``fs_physics_table``), bit for bit."""
         if self.engine == "native":
-            return bool(self._c_library().fs_physics_packed(x.ctypes.data, self._c_ints, self._c_floats,
-                                                           self._c_buffer, xdot.ctypes.data))
+            return bool(self._c_call(_C_RUN, (x, xdot)))
         return fish_physics_packed(x, self._ints, self._floats, self._buffer, xdot)
 
-    def _c_library(self):
+    def _c_call(self, entry: int, arrays: tuple, *scalars: Any) -> int:
+        """Call the C engine's entry ``entry`` (_C_RUN, _C_RK4) with ``arrays`` in the address table
+        after the kernel's own (their addresses read only when another array object comes: an
+        address costs about a microsecond from Python) and ``scalars`` after the table."""
+        table = self._c_table
+        if table is None:
+            table = self._c_bind()
+        seen = self._c_seen
+        for slot, a in enumerate(arrays, start=_C_FIXED):
+            if a is not seen[slot]:
+                seen[slot] = a
+                table[slot] = a.ctypes.data
+        return self._c_entries[entry](self._c_table_address, *scalars)
+
+    def _c_bind(self) -> NDArray[np.int64]:
+        """The address table (the kernel's own arrays first) and the C entry points, once."""
         from fishsim.sim import native
 
-        if self._c_ints is None:  # the addresses of the kernel's own arrays, once
-            self._c_ints, self._c_floats = self._ints.ctypes.data, self._floats.ctypes.data
-            self._c_buffer = self._buffer.ctypes.data
-            self._c_inputs = (self.drive.ctypes.data, self.forces.ctypes.data, self.module_out.ctypes.data)
-        return native.load()
+        lib = native.load()
+        table = np.zeros(_C_FIXED + 8, dtype=np.int64)
+        own = (self._ints, self._floats, self._buffer, self.drive, self.forces, self.module_out)
+        table[:_C_FIXED] = [a.ctypes.data for a in own]
+        self._c_seen: list[Any] = [*own, *([None] * 8)]  # keeps every array in the table alive
+        self._c_entries = (lib.fs_physics_table, lib.fs_rk4_table)
+        self._c_table_address = table.ctypes.data
+        self._c_table = table
+        return table
 
     def terms(self, x: NDArray[np.float64], xdot: NDArray[np.float64]) -> bool:
         """As :meth:`run` (the same derivative), and also the rigid mass matrix M (``mats[0]``), the
@@ -355,14 +379,10 @@ class FishKernel:
             work: NDArray[np.float64], out: NDArray[np.float64], leg_force_1: NDArray[np.float64]) -> bool:
         """One fused RK4 step (:func:`rk4_packed`; arrays float64, C-contiguous); False if a
         stage's Cholesky solve failed. On :attr:`engine` "native" the C engine's twin
-        (``fs_rk4_packed``), bit for bit."""
+        (``fs_rk4_table``), bit for bit."""
         if self.engine == "native":
-            lib = self._c_library()
-            drive, forces, module_out = self._c_inputs
-            return bool(lib.fs_rk4_packed(x.ctypes.data, h, k1.ctypes.data, int(have_k1), stage_drive.ctypes.data,
-                                          stage_forces.ctypes.data, stage_forces.shape[0], servo.ctypes.data,
-                                          self._c_ints, self._c_floats, self._c_buffer, drive, forces, module_out,
-                                          work.ctypes.data, out.ctypes.data, leg_force_1.ctypes.data))
+            return bool(self._c_call(_C_RK4, (x, out, k1, stage_drive, stage_forces, servo, work, leg_force_1),
+                                     float(h), 1 if have_k1 else 0, stage_forces.shape[0]))
         return rk4_packed(x, h, k1, have_k1, stage_drive, stage_forces, servo, self._ints, self._floats,
                           self._buffer, self.drive, self.forces, self.module_out, work, out, leg_force_1)
 

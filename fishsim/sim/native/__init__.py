@@ -1,10 +1,12 @@
-"""fishsim's C engine: the batch loop of :class:`fishsim.sim.batch.BatchSimulator` in C.
+"""fishsim's C engine: the batch loop of :class:`fishsim.sim.batch.BatchSimulator`, and the single
+fish's derivative and fused RK4 step (:class:`fishsim.sim.kernels.FishKernel`), in C.
 
 The numba engine (:mod:`fishsim.sim.compiled`) takes 30-60 s to compile on a fresh machine with
 2 cores, most of it numba's typing and lowering of about 40 functions. This package holds the
-same loop in C, one file per pipeline stage beside the numba module it mirrors (``drive.c`` for
-``compiled/drive.py``, ..., ``batch.c`` for ``compiled/batch.py``; ``engine.c`` includes them
-as one translation unit and exports the entry points). Every file does the same arithmetic in
+same code in C, one file per pipeline stage beside the numba module it mirrors (``drive.c`` for
+``compiled/drive.py``, ..., ``batch.c`` for ``compiled/batch.py``, ``kernels.c`` for
+``sim/kernels.py``; ``engine.c`` includes them as one translation unit and exports the entry
+points). Every file does the same arithmetic in
 the same order as its numba twin, with no fused multiply-adds, so that the two engines agree bit
 for bit (``tests/test_native_engine.py``). The C compiler builds it in about a second on first
 use, into the user-level kernel cache (:mod:`fishsim.sim.kernel_cache`):
@@ -19,8 +21,10 @@ interface's version (:data:`ABI_VERSION`).
 Which engine a :class:`~fishsim.sim.batch.BatchSimulator` uses (:func:`engine_choice`): its
 ``engine`` argument, else ``$FISHSIM_ENGINE`` (``auto``, ``native`` or ``numba``); ``auto``
 takes the C engine where a C compiler is found (``$CC``, Python's own ``CC``, ``cc``, ``gcc``,
-``clang``) and numba otherwise. The derivative and RK4 kernels of a single
-:class:`~fishsim.sim.dynamics.FishDynamics` (``backend="numba"``) stay numba's.
+``clang``) and numba otherwise. A single :class:`~fishsim.sim.dynamics.FishDynamics` with the
+compiled backend (``backend="numba"``, the default) follows ``$FISHSIM_ENGINE`` the same way for
+its derivative and fused RK4 step (``FishKernel.engine``); ``FishKernel.terms`` (diagnostics)
+stays numba's.
 
 Threads: the C functions release the GIL (ctypes), so :meth:`NativeLoop.advance_batch` splits the fish of
 a batch into contiguous blocks, one per thread; each fish works only on its own rows, so the
@@ -48,7 +52,7 @@ import numpy as np
 __all__ = ["ABI_VERSION", "ENGINES", "NativeEngineError", "NativeLoop", "build", "compiler", "engine_choice",
            "is_built", "library_path", "load", "sources"]
 
-ABI_VERSION = 2
+ABI_VERSION = 3
 """The interface version ``engine.c`` reports (``fs_abi_version``); a library reporting another is refused."""
 
 ENGINES = ("auto", "native", "numba")
@@ -166,10 +170,10 @@ def _open(path: Path) -> ctypes.CDLL:
     lib.fs_start.restype = i64
     lib.fs_check_state.argtypes = [f64, ptr, i64, ptr, ptr, i64, ptr, ptr]
     lib.fs_check_state.restype = i64
-    lib.fs_physics_packed.argtypes = [ptr] * 5
-    lib.fs_physics_packed.restype = i64
-    lib.fs_rk4_packed.argtypes = [ptr, f64, ptr, i64, ptr, ptr, i64] + [ptr] * 10
-    lib.fs_rk4_packed.restype = i64
+    lib.fs_physics_table.argtypes = [ptr]
+    lib.fs_physics_table.restype = i64
+    lib.fs_rk4_table.argtypes = [ptr, f64, i64, i64]
+    lib.fs_rk4_table.restype = i64
     return lib
 
 

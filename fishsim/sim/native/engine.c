@@ -27,7 +27,7 @@
 #define FS_EXPORT __attribute__((visibility("default")))
 
 /* The version of this interface: fishsim.sim.native refuses a library that reports another. */
-FS_EXPORT i64 fs_abi_version(void) { return 2; }
+FS_EXPORT i64 fs_abi_version(void) { return 3; }
 
 static Fish make_fish(const i64 *meta, const i64 *ints, const double *floats, double *buf, const i64 *boff, i64 dkind,
                       const double *drive_f, const double *profile, i64 P, i64 n_prof, i64 skind,
@@ -94,16 +94,22 @@ FS_EXPORT i64 fs_check_state(double t, const double *x, i64 n, const i64 *module
     return check_state(t, x, n, module_index, angle_limit, n_mod, state_i, state_f);
 }
 
-/* FishKernel.run: the derivative at x into xdot[:nq + nv] (1), or 0 if the Cholesky solve failed. */
-FS_EXPORT i64 fs_physics_packed(const double *x, const i64 *ints, const double *floats, double *buffer, double *xdot) {
-    return fish_physics_packed(x, ints, floats, buffer, xdot);
+/* FishKernel.run: the derivative at x into xdot[:nq + nv] (1), or 0 if the Cholesky solve failed.
+ * table (8,) = the addresses of ints, floats, buffer, drive, forces, module_out, x, xdot (one
+ * argument: a call from Python costs per argument). */
+FS_EXPORT i64 fs_physics_table(const i64 *table) {
+    const void *const *a = (const void *const *)table;
+    return fish_physics_packed((const double *)a[6], (const i64 *)a[0], (const double *)a[1], (double *)a[2],
+                               (double *)a[7]);
 }
 
-/* FishKernel.rk4: one fused RK4 step (rk4_packed in kernels.c); stage_forces has n_rows rows. */
-FS_EXPORT i64 fs_rk4_packed(const double *x, double h, double *k1, i64 have_k1, const double *stage_drive,
-                            const double *stage_forces, i64 n_rows, const double *servo, const i64 *ints,
-                            const double *floats, double *buffer, double *drive, double *forces,
-                            const double *module_out, double *work, double *out, double *leg_force_1) {
-    return rk4_packed(x, h, k1, have_k1 != 0, stage_drive, stage_forces, n_rows, servo, ints, floats, buffer, drive,
-                      forces, module_out, work, out, leg_force_1);
+/* FishKernel.rk4: one fused RK4 step (rk4_packed in kernels.c). table (14,) = the addresses of
+ * ints, floats, buffer, drive, forces, module_out, x, out, k1, stage_drive, stage_forces (n_rows
+ * rows), servo, work, leg_force_1. */
+FS_EXPORT i64 fs_rk4_table(const i64 *table, double h, i64 have_k1, i64 n_rows) {
+    void *const *a = (void *const *)table;
+    return rk4_packed((const double *)a[6], h, (double *)a[8], have_k1 != 0, (const double *)a[9],
+                      (const double *)a[10], n_rows, (const double *)a[11], (const i64 *)a[0], (const double *)a[1],
+                      (double *)a[2], (double *)a[3], (double *)a[4], (const double *)a[5], (double *)a[12],
+                      (double *)a[7], (double *)a[13]);
 }
