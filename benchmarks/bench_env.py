@@ -165,6 +165,12 @@ def _write_json(path: str, summary: dict[str, float]) -> None:
     os.replace(fh.name, target)
 
 
+def _engine() -> str:
+    from fishsim.sim import native
+
+    return native.engine_choice()
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="short run: fewer repeats, no async x64 row")
@@ -183,7 +189,8 @@ def main(argv: list[str] | None = None) -> None:
     single_steps = 10 if args.quick else 30
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
-          f"python {sys.version.split()[0]}, numpy {np.__version__}, gymnasium {gym.__version__}")
+          f"python {sys.version.split()[0]}, numpy {np.__version__}, gymnasium {gym.__version__}; "
+          f"engine {_engine()} (FISHSIM_ENGINE; the compiled fish's, see fishsim.sim.native)")
     print(f"median [min..max] over {repeats} repeats after a warm-up; {'quick' if args.quick else 'full'} run; "
           f"OPENBLAS_NUM_THREADS={os.environ['OPENBLAS_NUM_THREADS']}; {args.threads} threads for the native "
           f"vector env and mujoco.rollout\n")

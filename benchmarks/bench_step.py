@@ -267,6 +267,12 @@ def bench_swimmer(n_steps: int, repeats: int) -> tuple[list[float], float]:
     return rates, dt
 
 
+def _engine() -> str:
+    from fishsim.sim import native
+
+    return native.engine_choice()
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="short run (~15 s)")
@@ -291,7 +297,8 @@ def main(argv: list[str] | None = None) -> None:
     import pinocchio
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores; "
-          f"python {sys.version.split()[0]}, numpy {np.__version__}, pinocchio {pinocchio.__version__}")
+          f"python {sys.version.split()[0]}, numpy {np.__version__}, pinocchio {pinocchio.__version__}; "
+          f"engine {_engine()} (FISHSIM_ENGINE; the compiled fish's, see fishsim.sim.native)")
     print(f"median [min..max] over {repeats} repeats after a warm-up; {'quick' if args.quick else 'full'} run\n")
     started = time.perf_counter()
     swimmer_rate = None
