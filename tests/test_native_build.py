@@ -93,3 +93,37 @@ def test_a_fresh_cache_builds_once_and_a_damaged_library_is_rebuilt(tmp_path: Pa
     assert second.returncode == 0, second.stderr
     assert second.stdout.split() == ["native", "True"]
     assert libraries[0].stat().st_size > 1000
+
+
+def test_auto_falls_back_to_numba_when_the_compiler_fails(tmp_path: Path) -> None:
+    """A C compiler that exists but fails: "auto" says so once (with the compiler's reason) and
+    runs on numba; an explicit engine="native" is refused with the compiler's words."""
+    fake = tmp_path / "fakecc"
+    fake.write_text("#!/bin/sh\necho 'cc1: fatal error: out of ink' >&2\nexit 1\n")
+    fake.chmod(0o755)
+    script = ("from fishsim.body import default_fish\nfrom fishsim.sim import BatchSimulator, native\n"
+              "b = BatchSimulator(default_fish(1), drives=[None], forces=[55.0], dt=1e-3)\n"
+              "print(b.engine, b.run(3e-3).ok.all())\n"
+              "try:\n"
+              "    BatchSimulator(default_fish(1), drives=[None], forces=[55.0], dt=1e-3, engine='native')\n"
+              "except native.NativeEngineError as exc:\n"
+              "    print('refused:', str(exc).splitlines()[0])\n")
+    env = dict(os.environ, CC=str(fake))
+    env.pop("FISHSIM_ENGINE", None)
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert lines[0] == "numba True"
+    assert lines[1] == f"refused: the C compiler ({fake}) failed to build the engine (exit 1):"
+    assert done.stderr.count("the C engine could not be built, so fishsim runs on its numba engine") == 1
+    assert "cc1: fatal error: out of ink" in done.stderr
+    # the single fish first: its kernel falls back on its first call, said once, numba's numbers
+    script = ("import numpy as np\nfrom fishsim.body import default_fish\nfrom fishsim.hydro import FluidSpec\n"
+              "from fishsim.sim.dynamics import FishDynamics\n"
+              "dyn = FishDynamics(default_fish(2), fluid=FluidSpec(), forces=50.0, backend='numba')\n"
+              "x = dyn.initial_state()\nprint(dyn._kernel.engine, np.isfinite(dyn.rk4_step(0.0, x, 1e-3)).all(),\n"
+              "      dyn._kernel.engine, np.isfinite(dyn.derivative(0.0, x)).all())\n")
+    done = subprocess.run([sys.executable, "-c", script], env=env, capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["native", "True", "numba", "True"]
+    assert done.stderr.count("the C engine could not be built, so fishsim runs on its numba engine") == 1

@@ -367,10 +367,7 @@ class BatchSimulator:
         dt = check_seconds("dt", dt)
         act_mod, batch_mod, drive_mod, integ, _ = _compiled()
         self._act_mod, self._batch, self._drive_mod, self._integ = act_mod, batch_mod, drive_mod, integ
-        from fishsim.sim import native
-
-        self.engine = native.engine_choice(engine)
-        self._loop = native.NativeLoop() if self.engine == "native" else _NumbaLoop(batch_mod, integ)
+        self._select_engine(engine)
         self.dt = float(dt)
         self.dynamics = template
         spec = template.spec
@@ -445,7 +442,15 @@ class BatchSimulator:
         self._started = np.zeros(K, dtype=bool)
         from fishsim.sim.warmup import ensure_compiled
 
-        ensure_compiled("batch", engine=self.engine)  # after the checks: a bad input is said before a first compile
+        ensure_compiled("batch", engine=engine)  # after the checks: a bad
+        # input is said before a first compile; "auto" may have fallen back to numba there
+        self._select_engine(engine)
+
+    def _select_engine(self, engine: str | None) -> None:
+        from fishsim.sim import native
+
+        self.engine = native.engine_choice(engine)
+        self._loop = native.NativeLoop() if self.engine == "native" else _NumbaLoop(self._batch, self._integ)
 
     def _pack_drives(self, indices: Sequence[int] | range, drives: Sequence[Drive | None]) -> None:
         """(Re)build the drive arrays of the given fish (grows the profile axis if needed)."""

@@ -337,16 +337,21 @@ class FishKernel:
         not positive definite (then ``mats[2]`` and ``vecs[0]`` hold the system for an LU solve).
         On :attr:`engine` "native" the C engine's twin (``fs_physics_table``), bit for bit."""
         if self.engine == "native":
-            return bool(self._c_call(_C_RUN, (x, xdot)))
+            ok = self._c_call(_C_RUN, (x, xdot))
+            if ok is not None:
+                return bool(ok)
         return fish_physics_packed(x, self._ints, self._floats, self._buffer, xdot)
 
-    def _c_call(self, entry: int, arrays: tuple, *scalars: Any) -> int:
+    def _c_call(self, entry: int, arrays: tuple, *scalars: Any) -> int | None:
         """Call the C engine's entry ``entry`` (_C_RUN, _C_RK4) with ``arrays`` in the address table
         after the kernel's own (their addresses read only when another array object comes: an
-        address costs about a microsecond from Python) and ``scalars`` after the table."""
+        address costs about a microsecond from Python) and ``scalars`` after the table. None
+        where "auto" fell back to numba because the C engine did not build (said once)."""
         table = self._c_table
         if table is None:
             table = self._c_bind()
+            if table is None:
+                return None
         seen = self._c_seen
         for slot, a in enumerate(arrays, start=_C_FIXED):
             if a is not seen[slot]:
@@ -354,11 +359,19 @@ class FishKernel:
                 table[slot] = a.ctypes.data
         return self._c_entries[entry](self._c_table_address, *scalars)
 
-    def _c_bind(self) -> NDArray[np.int64]:
-        """The address table (the kernel's own arrays first) and the C entry points, once."""
+    def _c_bind(self) -> NDArray[np.int64] | None:
+        """The address table (the kernel's own arrays first) and the C entry points, once; None
+        (and :attr:`engine` "numba") where "auto" falls back because the C engine did not build."""
         from fishsim.sim import native
 
-        lib = native.load()
+        try:
+            lib = native.load()
+        except native.NativeEngineError as exc:
+            if native.requested() != "auto":
+                raise
+            native.fall_back(exc)
+            self.engine = "numba"
+            return None
         table = np.zeros(_C_FIXED + 8, dtype=np.int64)
         own = (self._ints, self._floats, self._buffer, self.drive, self.forces, self.module_out)
         table[:_C_FIXED] = [a.ctypes.data for a in own]
@@ -381,8 +394,10 @@ class FishKernel:
         stage's Cholesky solve failed. On :attr:`engine` "native" the C engine's twin
         (``fs_rk4_table``), bit for bit."""
         if self.engine == "native":
-            return bool(self._c_call(_C_RK4, (x, out, k1, stage_drive, stage_forces, servo, work, leg_force_1),
-                                     float(h), 1 if have_k1 else 0, stage_forces.shape[0]))
+            ok = self._c_call(_C_RK4, (x, out, k1, stage_drive, stage_forces, servo, work, leg_force_1), float(h),
+                              1 if have_k1 else 0, stage_forces.shape[0])
+            if ok is not None:
+                return bool(ok)
         return rk4_packed(x, h, k1, have_k1, stage_drive, stage_forces, servo, self._ints, self._floats,
                           self._buffer, self.drive, self.forces, self.module_out, work, out, leg_force_1)
 

@@ -90,7 +90,16 @@ def compile_kernels(kernels: Sequence[str] = ("batch",), engine: str | None = No
     times: dict[str, float] = {}
     with quiet_compile_notice():  # the caller asked for it: it is not announced
         for name in names:
-            times[name] = _compile_one(name, chosen)
+            try:
+                times[name] = _compile_one(name, chosen)
+            except native.NativeEngineError as exc:
+                _READY.difference_update(_ready_key(n, chosen) for n in names)  # not ready: it failed
+                if native.requested(engine) != "auto":
+                    raise
+                native.fall_back(exc)  # said once; numba's kernels instead
+                chosen = "numba"
+                _READY.update(_ready_key(n, chosen) for n in names)
+                times[name] = _compile_one(name, chosen)
     return times
 
 
@@ -214,7 +223,7 @@ def ensure_compiled(kernel: str, engine: str | None = None) -> None:
     say = _NOTICE is None or not _NOTICE.quiet  # quiet: the caller says it itself (the CLI)
     if say:
         LOG.warning(compile_message([kernel], chosen))
-    seconds = compile_kernels([kernel], chosen)[kernel]
+    seconds = compile_kernels([kernel], engine)[kernel]  # the request: "auto" may fall back to numba there
     if say:
             LOG.warning("compiled in %.1f s", seconds)
 

@@ -21,7 +21,8 @@ interface's version (:data:`ABI_VERSION`).
 Which engine a :class:`~fishsim.sim.batch.BatchSimulator` uses (:func:`engine_choice`): its
 ``engine`` argument, else ``$FISHSIM_ENGINE`` (``auto``, ``native`` or ``numba``); ``auto``
 takes the C engine where a C compiler is found (``$CC``, Python's own ``CC``, ``cc``, ``gcc``,
-``clang``) and numba otherwise. A single :class:`~fishsim.sim.dynamics.FishDynamics` with the
+``clang``) and numba otherwise; where a compiler is found but fails, "auto" says so once and runs
+on numba (an explicit ``native`` raises :class:`NativeEngineError` instead). A single :class:`~fishsim.sim.dynamics.FishDynamics` with the
 compiled backend (``backend="numba"``, the default) follows ``$FISHSIM_ENGINE`` the same way for
 its derivative and fused RK4 step (``FishKernel.engine``); ``FishKernel.terms`` (diagnostics)
 stays numba's.
@@ -50,7 +51,7 @@ from typing import Literal
 import numpy as np
 
 __all__ = ["ABI_VERSION", "ENGINES", "NativeEngineError", "NativeLoop", "build", "compiler", "engine_choice",
-           "is_built", "library_path", "load", "sources"]
+           "fall_back", "is_built", "library_path", "load", "requested", "sources"]
 
 ABI_VERSION = 3
 """The interface version ``engine.c`` reports (``fs_abi_version``); a library reporting another is refused."""
@@ -188,14 +189,42 @@ def load() -> ctypes.CDLL:
         return _LIB
     with _LOCK:
         if _LIB is None:
-            path = library_path()
-            if not path.is_file():
-                path = _announced_build()
             try:
-                _LIB = _open(path)
-            except NativeEngineError:  # a damaged cache file: build it again
-                _LIB = _open(build())
+                path = library_path()
+                if not path.is_file():
+                    path = _announced_build()
+                try:
+                    _LIB = _open(path)
+                except NativeEngineError:  # a damaged cache file: build it again
+                    _LIB = _open(build())
+            except NativeEngineError as exc:
+                global _BUILD_FAILED
+                _BUILD_FAILED = str(exc)  # "auto" takes numba from now on in this process
+                raise
     return _LIB
+
+
+_BUILD_FAILED: str | None = None
+_FALLBACK_SAID = False
+
+
+def requested(engine: str | None = None) -> str:
+    """What was asked for: ``engine``, else ``$FISHSIM_ENGINE``, else "auto" (not resolved)."""
+    return engine if engine is not None else os.environ.get("FISHSIM_ENGINE", "auto")
+
+
+def fall_back(exc: NativeEngineError) -> None:
+    """Say once per process that "auto" runs on numba because the C engine did not build (a C
+    compiler was found but failed), with the reason; :func:`engine_choice` then gives numba."""
+    global _FALLBACK_SAID, _BUILD_FAILED
+    _BUILD_FAILED = _BUILD_FAILED or str(exc)
+    if not _FALLBACK_SAID:
+        _FALLBACK_SAID = True
+        from fishsim.sim import warmup
+
+        warmup.LOG.warning("the C engine could not be built, so fishsim runs on its numba engine, which compiles "
+                           "once if it is not cached (30-60 s on 2 cores; FISHSIM_ENGINE=numba chooses it and "
+                           "silences this): %s", " ".join(str(exc).split()))
 
 
 def _announced_build() -> Path:
@@ -217,17 +246,20 @@ def _announced_build() -> Path:
 
 def engine_choice(engine: str | None = None) -> Literal["native", "numba"]:
     """The engine a batch uses: ``engine`` if given, else ``$FISHSIM_ENGINE`` (default ``auto``);
-    ``auto`` is ``native`` where a C compiler is found or the library is built, else ``numba``.
+    ``auto`` is ``native`` where a C compiler is found or the library is built, unless its build
+    failed in this process (:func:`fall_back`), else ``numba``.
 
     Raises:
         ValueError: a value other than :data:`ENGINES`.
     """
-    chosen = engine if engine is not None else os.environ.get("FISHSIM_ENGINE", "auto")
+    chosen = requested(engine)
     if chosen not in ENGINES:
         source = "engine" if engine is not None else "FISHSIM_ENGINE"
         raise ValueError(f"{source} must be one of {', '.join(ENGINES)}, got {chosen!r}")
     if chosen == "auto":
-        return "native" if (_LIB is not None or compiler() is not None or is_built()) else "numba"
+        if _LIB is not None:
+            return "native"
+        return "native" if _BUILD_FAILED is None and (compiler() is not None or is_built()) else "numba"
     return chosen  # type: ignore[return-value]
 
 
