@@ -4,8 +4,9 @@ Every command a user waits on for more than a few seconds (``fishsim run``, ``ev
 ``train``, ``verify``, ``damped-modes``, ``python -m envs.report`` and ``envs.task_spread``)
 shows a :func:`progress_bar` on stderr, so its stdout (tables, JSON) stays clean. The bar is
 drawn only when stderr is a terminal: logs, pipes and tests get no bar characters.
-:func:`compile_kernels_announced` says in one line when the first use on a machine compiles the
-batch kernel (tens of seconds on 2 cores) instead of leaving the bar at 0 that long.
+:func:`compile_kernels_announced` says in one line when the first use on a machine builds the
+kernel (about a second on the C engine, 30-60 s on numba's on 2 cores) instead of leaving the bar
+at 0 that long.
 """
 
 from __future__ import annotations

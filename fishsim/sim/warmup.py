@@ -43,8 +43,8 @@ ENV_KERNELS = ("derivative", "rk4")
 
 LOG = logging.getLogger("fishsim.compile")
 
-_COMPILE_MESSAGE = ("compiling the simulation kernel (numba; once per machine and fishsim version; later runs "
-                    "load it from the cache)...")
+_NUMBA_MESSAGE = ("compiling the simulation kernel (numba; once per machine and fishsim version, 10-60 s on 2 "
+                  "cores; later runs load it from the cache)...")
 _NATIVE_MESSAGE = ("compiling the simulation kernel (C; once per machine and fishsim version, about a second; later "
                    "runs load it from the cache)...")
 
@@ -52,14 +52,13 @@ _NATIVE_MESSAGE = ("compiling the simulation kernel (C; once per machine and fis
 def compile_message(kernels: Sequence[str] = ("batch",), engine: str | None = None) -> str:
     """The line said before compiling ``kernels``: the C engine's build (about a second; it holds
     every kernel) where the C engine runs (:func:`fishsim.sim.native.engine_choice`), numba's
-    otherwise (tens of seconds on 2 cores)."""
+    otherwise (10-60 s on 2 cores: the derivative alone about 15 s, the batch loop 30-60 s)."""
     from fishsim.sim import native
 
     _check_names(kernels)
     if native.engine_choice(engine) == "native":
         return _NATIVE_MESSAGE
-    return ("compiling the simulation kernel (numba; once per machine and fishsim version, 30-60 s on 2 cores; "
-            "later runs load it from the cache)...")
+    return _NUMBA_MESSAGE
 
 
 def _check_names(kernels: Sequence[str]) -> tuple[str, ...]:
@@ -187,7 +186,7 @@ class _CompileNotice:
         module = getattr(getattr(dispatcher, "py_func", None), "__module__", None) or ""
         if module.startswith("fishsim."):
             self.timing = time.perf_counter()
-            LOG.warning(_COMPILE_MESSAGE)
+            LOG.warning(_NUMBA_MESSAGE)  # the one wording of compile_message
 
     def on_end(self, event) -> None:
         self.depth -= 1
