@@ -367,7 +367,6 @@ class BatchSimulator:
         dt = check_seconds("dt", dt)
         act_mod, batch_mod, drive_mod, integ, _ = _compiled()
         self._act_mod, self._batch, self._drive_mod, self._integ = act_mod, batch_mod, drive_mod, integ
-        self._select_engine(engine)
         self.dt = float(dt)
         self.dynamics = template
         spec = template.spec
@@ -442,15 +441,13 @@ class BatchSimulator:
         self._started = np.zeros(K, dtype=bool)
         from fishsim.sim.warmup import ensure_compiled
 
-        ensure_compiled("batch", engine=engine)  # after the checks: a bad
-        # input is said before a first compile; "auto" may have fallen back to numba there
-        self._select_engine(engine)
-
-    def _select_engine(self, engine: str | None) -> None:
+        # after the checks: a bad input is said before a first compile
+        ensure_compiled("batch", engine=engine)
         from fishsim.sim import native
 
+        # chosen after the build: "auto" falls back to numba where the C engine did not build
         self.engine = native.engine_choice(engine)
-        self._loop = native.NativeLoop() if self.engine == "native" else _NumbaLoop(self._batch, self._integ)
+        self._loop = native.NativeLoop() if self.engine == "native" else _NumbaLoop(batch_mod, integ)
 
     def _pack_drives(self, indices: Sequence[int] | range, drives: Sequence[Drive | None]) -> None:
         """(Re)build the drive arrays of the given fish (grows the profile axis if needed)."""

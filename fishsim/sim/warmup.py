@@ -153,8 +153,8 @@ def kernels_cached(kernels: Sequence[str] = ("batch",), engine: str | None = Non
     seconds), None when it cannot tell (a numba whose cache layout differs).
 
     Reads numba's on-disk index (``Dispatcher._cache``; numba drops entries whose source
-    changed), or, for the batch loop on the C engine (``engine``, see
-    :func:`fishsim.sim.native.engine_choice`), whether its library is built; compiles nothing.
+    changed), or, on the C engine (``engine``, see :func:`fishsim.sim.native.engine_choice`),
+    whether its library, which holds every kernel, is built; compiles nothing.
     """
     from fishsim.sim import native
 
@@ -204,7 +204,7 @@ def compile_notice_quiet() -> bool:
 
 
 def ensure_compiled(kernel: str, engine: str | None = None) -> None:
-    """Before a kernel's first use in this process: if numba's cache lacks it, say so once on the
+    """Before a kernel's first use in this process: if the cache lacks it, say so once on the
     ``fishsim.compile`` logger, compile it (:func:`compile_kernels`) and say how long it took.
     The library calls this where a run starts (``BatchSimulator`` for the batch loop), so that
     its several entry points are one announced compile; a warm cache costs one index read.

@@ -320,12 +320,11 @@ class NativeLoop:
         return addresses
 
     def _call(self, args: tuple) -> tuple[list[int], int]:
-        (n_steps, dt, end_step, final_record, record_every, active, x, meta, ints, floats, buf, boff, module_index,
-         angle_limit, dkind, drive_f, profile, n_prof, skind, knot_t, knot_f, n_knots, bank, state_i, state_f,
-         first_loss, acc, records, work, scratch) = args
+        """The arrays' addresses and the batch size, with the dims (nb, P, Q, R, W) set."""
+        active, x, buf, profile, knot_t, records = args[5], args[6], args[10], args[16], args[19], args[27]
         if active.dtype != np.bool_ or x.dtype != np.float64 or records.dtype != np.float64:
             raise TypeError("the C engine needs the batch's own arrays (bool active, float64 states and records)")
-        pointers = self._pointers((end_step,) + args[5:])
+        pointers = self._pointers(args[2:3] + args[5:])  # end_step, then active .. scratch
         dims = self._dims
         dims[0], dims[1], dims[2] = buf.shape[1], profile.shape[2], knot_t.shape[1]
         dims[3], dims[4] = records.shape[1], records.shape[2]
@@ -349,7 +348,7 @@ class NativeLoop:
             self._run(0, K, args, pointers)
             return
         bounds = np.linspace(0, K, workers + 1).round().astype(int)
-        futures = [_pool(workers).submit(self._run, int(a), int(b), args, list(pointers))
+        futures = [_pool(workers).submit(self._run, int(a), int(b), args, pointers)
                    for a, b in zip(bounds[:-1], bounds[1:]) if b > a]
         for future in futures:
             future.result()

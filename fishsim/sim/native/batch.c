@@ -216,3 +216,25 @@ static void advance_fish(const Fish *F, i64 n_steps, double dt, i64 end_step, in
         state_i[S_STEP] = step + 1;
     }
 }
+
+/* FishDynamics.initial_state in place on x (q0, v0 already in it): the forces settled on the
+ * command at 0 (admitted by the drivers), then apply_start. Returns the refused-command code. */
+static i64 initial_state(const Fish *F, double *x, double *xdot_scratch) {
+    const i64 *meta = F->meta;
+    const i64 base = meta[M_NQ] + meta[M_NV], n_mod = meta[M_NMOD];
+    double *raw = F->scratch, *admitted = F->scratch + 2 * n_mod;
+    schedule_command(F, 0.0, raw);
+    for (i64 j = 0; j < n_mod; j++) {
+        admitted[2 * j] = raw[2 * j];
+        admitted[2 * j + 1] = raw[2 * j + 1];
+    }
+    if (meta[M_ACTUATORS] != 0) {
+        i64 refused_at = admit(meta[M_ACTUATORS], F->bank, n_mod, admitted, F->bad);
+        if (refused_at >= 0) return 1 + refused_at;
+    }
+    for (i64 j = 0; j < n_mod; j++) {
+        x[base + 2 * j] = admitted[2 * j];
+        x[base + 2 * j + 1] = admitted[2 * j + 1];
+    }
+    return apply_start(F, x, xdot_scratch);
+}

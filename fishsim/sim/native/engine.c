@@ -69,24 +69,7 @@ FS_EXPORT i64 fs_start(i64 settle_forces, double *x, double *xdot_scratch, const
                        const double *knot_f, i64 n_knots, const double *bank, double *scratch, double *bad) {
     Fish F = make_fish(meta, ints, floats, buf, boff, dkind, drive_f, profile, P, n_prof, skind, knot_t, knot_f,
                        n_knots, bank, scratch, bad);
-    if (settle_forces) { /* initial_state: the forces settled on the command at 0, admitted */
-        const i64 nq = meta[M_NQ], base = nq + meta[M_NV], n_mod = meta[M_NMOD];
-        double *raw = scratch, *admitted = scratch + 2 * n_mod;
-        schedule_command(&F, 0.0, raw);
-        for (i64 j = 0; j < n_mod; j++) {
-            admitted[2 * j] = raw[2 * j];
-            admitted[2 * j + 1] = raw[2 * j + 1];
-        }
-        if (meta[M_ACTUATORS] != 0) {
-            i64 r = admit(meta[M_ACTUATORS], bank, n_mod, admitted, bad);
-            if (r >= 0) return 1 + r;
-        }
-        for (i64 j = 0; j < n_mod; j++) {
-            x[base + 2 * j] = admitted[2 * j];
-            x[base + 2 * j + 1] = admitted[2 * j + 1];
-        }
-    }
-    return apply_start(&F, x, xdot_scratch);
+    return settle_forces ? initial_state(&F, x, xdot_scratch) : apply_start(&F, x, xdot_scratch);
 }
 
 FS_EXPORT i64 fs_check_state(double t, const double *x, i64 n, const i64 *module_index, const double *angle_limit,
